@@ -1,0 +1,1 @@
+"""The agents (robot, operator) and the one interface both transports use."""

@@ -1,0 +1,138 @@
+"""Every algorithm parameter with its unit, loaded from ``config/flykites.yaml``.
+
+The embedded simulator and the ROS nodes load the same file the same way.
+Defaults are the paper's (section V-A) where it gives a value; where it is
+silent the choice is explained next to the field.
+"""
+
+import dataclasses
+from dataclasses import dataclass, fields
+from typing import Any, Dict, Optional
+
+from .errors import InputError
+from .yamlio import line_of, load_yaml
+
+
+@dataclass(frozen=True)
+class Config:
+    """Mission parameters. Units are in the field names (``_m``, ``_s``, ``_mps``)."""
+
+    # --- world and robots (paper V-A) ---
+    resolution_m: float = 0.1            # occupancy grid cell size
+    robot_radius_m: float = 0.15         # 0.3 m wide ground robot; obstacles are inflated by this
+    robot_speed_mps: float = 0.6         # max linear velocity of move_base in the paper
+    operator_speed_mps: float = 0.3      # walking operator
+    sensor_range_m: float = 10.0         # 360 degree range sensor
+    link_range_m: float = 5.0            # line-of-sight radio range (Def. 1 with the LOS model)
+    return_latency_s: float = 60.0       # T_h: someone must reach the operator every T_h seconds (eq. 6)
+
+    # --- simulation ---
+    dt_s: float = 0.5                    # fixed engine step; robots move 0.3 m per step at 0.6 m/s
+    scan_interval_m: float = 1.0         # re-scan after this much travel (a scan at 10 m range
+                                         # changes little over 1 m; saves most of the sensing cost)
+    sample_interval_s: float = 5.0       # how often coverage is recorded
+    coverage_goal: float = 0.99          # mission ends when the operator holds this share of the map
+    time_limit_s: float = 6000.0         # safety stop of a run
+
+    # --- planning ---
+    plan_stride_cells: int = 3           # path lattice spacing (0.3 m): planning graphs are 9x smaller
+    frontier_min_cells: int = 4          # frontier clusters smaller than this are noise
+    frontier_cluster_m: float = 3.0      # long frontiers are split into pieces of about this length
+    max_plan_frontiers: int = 8          # frontiers considered by one meeting plan (the best by gain/cost)
+    meeting_solver: str = "tsptw"        # "tsptw" (two TSPTW in sequence, default) or "mip" (exact CP-SAT)
+    planner_time_cap_s: float = 0.05     # wall-time cap of one meeting-planner call
+    min_meeting_gap_s: float = 20.0      # shortest useful time between two meetings of a pair
+    meeting_wait_s: float = 40.0         # wait limit for a partner that does not show up
+    nav_slack: float = 1.15              # travel-time estimates are multiplied by this for safety
+
+    # --- operator and tasks ---
+    operator_interaction_s: float = 10.0  # T2: scripted operator's time to confirm a task
+    operator_step_m: float = 12.0        # III-B3 (II): how far the operator walks toward the fleet per update
+    task_visibility_m: float = 10.0      # a task is discovered when seen within sensor range
+
+    def validate(self, source: str = "<config>",
+                 lines: Optional[Dict[Any, int]] = None) -> "Config":
+        """Check ranges; raise :class:`InputError` naming the field (and line)."""
+        positive = [f.name for f in fields(self)
+                    if f.name not in ("coverage_goal", "meeting_solver", "nav_slack")]
+        for name in positive:
+            value = getattr(self, name)
+            if not value > 0:
+                raise InputError(source, f"must be > 0, got {value!r}",
+                                 line=line_of(lines or {}, (name,)) if lines else None,
+                                 field=name)
+        if not 0.0 < self.coverage_goal <= 1.0:
+            raise InputError(source, "must be in (0, 1]", field="coverage_goal",
+                             line=line_of(lines or {}, ("coverage_goal",)) if lines else None)
+        if self.nav_slack < 1.0:
+            raise InputError(source, "must be >= 1", field="nav_slack",
+                             line=line_of(lines or {}, ("nav_slack",)) if lines else None)
+        if self.meeting_solver not in ("tsptw", "mip"):
+            raise InputError(source, "expected 'tsptw' or 'mip'", field="meeting_solver",
+                             line=line_of(lines or {}, ("meeting_solver",)) if lines else None)
+        return self
+
+    def replace(self, **changes: Any) -> "Config":
+        return dataclasses.replace(self, **changes).validate()
+
+    @property
+    def plan_stride_m(self) -> float:
+        return self.plan_stride_cells * self.resolution_m
+
+
+def load_config(path: Optional[str] = None, **overrides: Any) -> Config:
+    """Load a YAML config (flat mapping of field names; or nested under ``flykites:``).
+
+    Unknown keys and wrong types are errors that name the line.
+    """
+    values: Dict[str, Any] = {}
+    lines: Dict[Any, int] = {}
+    source = path or "<defaults>"
+    if path is not None:
+        data, raw_lines = load_yaml(path)
+        prefix: tuple = ()
+        if isinstance(data, dict) and set(data) == {"flykites"}:
+            data = data["flykites"]
+            prefix = ("flykites",)
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise InputError(path, "expected a mapping of parameter names to values", line=1)
+        lines = {k[len(prefix):]: v for k, v in raw_lines.items() if k[:len(prefix)] == prefix}
+        known = {f.name: f for f in fields(Config)}
+        for key, value in data.items():
+            if key not in known:
+                raise InputError(path, f"unknown parameter (expected one of: {', '.join(sorted(known))})",
+                                 line=line_of(lines, (key,)), field=str(key))
+            values[key] = _coerce(path, lines, key, value, known[key].type)
+    values.update(overrides)
+    try:
+        config = Config(**values)
+    except TypeError as exc:
+        raise InputError(source, str(exc)) from None
+    return config.validate(source, lines)
+
+
+def _coerce(path: str, lines: Dict[Any, int], key: str, value: Any, type_name: Any) -> Any:
+    expected = type_name if isinstance(type_name, str) else getattr(type_name, "__name__", str(type_name))
+    line = line_of(lines, (key,))
+    if expected == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(path, f"expected a number, got {value!r}", line=line, field=key)
+        return float(value)
+    if expected == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(path, f"expected a whole number, got {value!r}", line=line, field=key)
+        return value
+    if expected == "str":
+        if not isinstance(value, str):
+            raise InputError(path, f"expected a string, got {value!r}", line=line, field=key)
+        return value
+    return value
+
+
+def config_to_dict(config: Config) -> Dict[str, Any]:
+    return dataclasses.asdict(config)
+
+
+__all__ = ["Config", "load_config", "config_to_dict"]
