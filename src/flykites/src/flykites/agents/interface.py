@@ -167,3 +167,27 @@ class Agent(Protocol):
 
     def step(self, obs: Observation) -> Sequence[Action]:
         ...  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class AgentEvent:
+    """Something an agent did that a monitor counts (a meeting, a return,
+    a task stage).  Agents append these to a log; the embedded engine drains
+    it each step and the ROS nodes publish it.  It never feeds back into any
+    agent's decisions."""
+
+    time_s: float
+    agent: str
+    kind: str
+    data: Tuple[Tuple[str, Any], ...] = ()
+
+    def get(self, key: str, default: Any = None) -> Any:
+        for k, v in self.data:
+            if k == key:
+                return v
+        return default
+
+
+def event(time_s: float, agent: str, kind: str, **data: Any) -> AgentEvent:
+    """Build an :class:`AgentEvent` with keyword data (sorted for determinism)."""
+    return AgentEvent(time_s, agent, kind, tuple(sorted(data.items())))

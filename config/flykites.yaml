@@ -1,0 +1,33 @@
+# FlyKites parameters, each with its unit. Loaded the same way by the embedded
+# simulator (`flykites run --config config/flykites.yaml`) and by the ROS nodes
+# (rosparam). Values here are the built-in defaults (the paper's, section V-A,
+# where it gives one).
+flykites:
+  # world and robots
+  resolution_m: 0.1          # occupancy grid cell [m]
+  robot_radius_m: 0.15       # robot half-width [m]; obstacles are inflated by it
+  robot_speed_mps: 0.6       # robot speed [m/s]
+  operator_speed_mps: 0.3    # operator walking speed [m/s]
+  sensor_range_m: 10.0       # 360 degree range sensor [m]
+  link_range_m: 5.0          # line-of-sight radio range [m] (Def. 1)
+  return_latency_s: 60.0     # T_h [s]: someone returns to the operator this often (eq. 6)
+  # simulation
+  dt_s: 0.5                  # engine step [s]
+  scan_interval_m: 1.0       # re-scan after this much travel [m]
+  sample_interval_s: 5.0     # coverage sampling period [s]
+  coverage_goal: 0.99        # share of the reachable free area that counts as explored [-]
+  time_limit_s: 6000.0       # safety stop of one run [s]
+  # planning
+  plan_stride_cells: 3       # path lattice spacing [cells] (0.3 m)
+  frontier_min_cells: 4      # smallest frontier cluster [cells]
+  frontier_cluster_m: 3.0    # long frontiers are split into pieces of this length [m]
+  max_plan_frontiers: 8      # frontiers considered by one meeting plan [-]
+  meeting_solver: tsptw      # tsptw (two TSPTW in sequence) or mip (exact CP-SAT)
+  planner_time_cap_s: 0.05   # wall-time cap of one meeting-planner call [s]
+  min_meeting_gap_s: 20.0    # shortest time between two meetings of a pair [s]
+  meeting_wait_s: 40.0       # wait limit for a partner that does not come [s]
+  nav_slack: 1.15            # safety factor on travel-time estimates [-]
+  # operator and tasks
+  operator_interaction_s: 10.0   # T2: scripted operator's time to confirm a task [s]
+  operator_step_m: 12.0      # how far the operator walks toward the fleet per update [m]
+  task_visibility_m: 10.0    # a task is discovered when seen within this range [m]

@@ -1,0 +1,146 @@
+"""What every robot agent has: its own map, its pose, and navigation on it.
+
+:class:`MapKnowledge` is a robot's (or the operator's) local map M_i with a
+lazily rebuilt navigation graph.  :class:`Driver` turns a goal into a
+:class:`NavigateTo` with a path planned on that map and notices when the
+transport reports a failure.
+"""
+
+import math
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from ..config import Config
+from ..frontier import Frontier, find_frontiers
+from ..mapping import apply_patch, merge_into
+from ..nav import DistanceField, NavGraph
+from .interface import AgentEvent, MapPatch, MissionSetup, NavigateTo, event
+
+Point = Tuple[float, float]
+
+
+def distance(a: Point, b: Point) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+class MapKnowledge:
+    """A local map (int8, mission grid shape) with cached planning structures.
+
+    The navigation graph and the frontiers are rebuilt only when asked for and
+    the map changed, and at most every ``min_rebuild_s`` seconds of mission
+    time: a slightly stale graph is still correct (known free cells stay
+    free), it only misses the newest cells.
+    """
+
+    def __init__(self, setup: MissionSetup, config: Config,
+                 data: Optional[np.ndarray] = None, min_rebuild_s: float = 0.0) -> None:
+        self.setup = setup
+        self.config = config
+        self.data = data if data is not None else np.full(setup.grid_shape, -1, dtype=np.int8)
+        self.version = 0
+        self.min_rebuild_s = min_rebuild_s
+        self._nav: Optional[NavGraph] = None
+        self._nav_version = -1
+        self._nav_time = -math.inf
+        self._frontiers: List[Frontier] = []
+        self._frontier_key: Tuple[int, int] = (-1, -1)
+        self.graph_builds = 0
+
+    # -- updates ------------------------------------------------------------------
+    def apply(self, patch: Optional[MapPatch]) -> int:
+        if patch is None:
+            return 0
+        changed = apply_patch(self.data, patch)
+        if changed:
+            self.version += 1
+        return changed
+
+    def merge(self, other: Optional[np.ndarray]) -> int:
+        if other is None:
+            return 0
+        changed = merge_into(self.data, other)
+        if changed:
+            self.version += 1
+        return changed
+
+    # -- planning structures ---------------------------------------------------------
+    def nav(self, now_s: float, force: bool = False) -> NavGraph:
+        stale = self._nav is None or self._nav_version != self.version
+        due = force or self._nav is None or now_s - self._nav_time >= self.min_rebuild_s
+        if stale and due:
+            self._nav = NavGraph(self.data, self.setup.resolution, self.setup.origin,
+                                 self.config.robot_radius_m, self.config.plan_stride_cells)
+            self._nav_version = self.version
+            self._nav_time = now_s
+            self.graph_builds += 1
+        assert self._nav is not None
+        return self._nav
+
+    def frontiers(self, now_s: float) -> List[Frontier]:
+        nav = self.nav(now_s)
+        key = (self._nav_version, id(nav))
+        if key != self._frontier_key:
+            cfg = self.config
+            self._frontiers = find_frontiers(self.data, nav, self.setup.resolution, self.setup.origin,
+                                             min_cells=cfg.frontier_min_cells,
+                                             cluster_m=cfg.frontier_cluster_m)
+            self._frontier_key = key
+        return self._frontiers
+
+    def is_frontier_goal(self, goal: Point, radius_m: float = 1.0) -> bool:
+        """Whether some current frontier still has its goal near ``goal``."""
+        return any(distance(f.goal, goal) <= radius_m for f in self._frontiers)
+
+    def known_free_cells(self) -> int:
+        return int(np.count_nonzero(self.data == 0))
+
+
+class Driver:
+    """Plans paths on a :class:`MapKnowledge` and issues navigation actions."""
+
+    def __init__(self, knowledge: MapKnowledge, speed_mps: float) -> None:
+        self.knowledge = knowledge
+        self.speed = speed_mps
+        self.goal: Optional[Point] = None
+        self.path: Tuple[Point, ...] = ()
+        self.failures = 0
+
+    def travel_time(self, field: Optional[DistanceField], point: Point) -> float:
+        if field is None:
+            return math.inf
+        return field.distance_to(point) / self.speed
+
+    def go(self, here: Point, goal: Point, now_s: float) -> Optional[NavigateTo]:
+        """A NavigateTo along a path planned on the robot's own map, or None
+        (counted as a failure) if the goal is unreachable on that map."""
+        if distance(here, goal) < 1e-6:
+            self.goal, self.path = goal, (goal,)
+            return NavigateTo(goal, (goal,))
+        nav = self.knowledge.nav(now_s)
+        field = nav.field(here)
+        path = field.path_to(goal) if field is not None else None
+        if path is None:
+            nav = self.knowledge.nav(now_s, force=True)
+            field = nav.field(here)
+            path = field.path_to(goal) if field is not None else None
+        if path is None:
+            self.failures += 1
+            return None
+        self.goal, self.path = goal, tuple(tuple(p) for p in path)
+        return NavigateTo(goal, self.path)
+
+
+class EventLog:
+    """Append-only log of :class:`AgentEvent` drained by the transport."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self._events: List[AgentEvent] = []
+
+    def add(self, time_s: float, kind: str, **data) -> None:
+        self._events.append(event(time_s, self.name, kind, **data))
+
+    def drain(self) -> List[AgentEvent]:
+        out, self._events = self._events, []
+        return out

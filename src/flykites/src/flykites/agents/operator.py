@@ -1,0 +1,162 @@
+"""The operator agent: its own map M_h and position, fed only by messengers.
+
+Robots in range send their data; the operator merges it, answers with its
+own data (its map, its news, its position: what the messenger brings back)
+and may walk (III-B3):
+
+* (II) toward the fleet, so messengers have shorter returns: after an
+  update, if the newest known robot positions are on average farther than
+  ``2 * operator_step_m``, it walks up to ``operator_step_m`` along its own
+  map toward them.  Its new target is told to the messenger standing next
+  to it, which spreads it (robots go to the newest target they know).
+
+The assistance-task side (confirm, set duration, declare done, relay
+assignment) lives in :class:`flykites.agents.task_desk.TaskDesk`, which the
+operator owns; the scripted operator of the simulator and the ROS operator
+GUI call the same methods.
+"""
+
+import math
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+
+from ..config import Config
+from .base import Driver, EventLog, MapKnowledge, distance
+from .interface import OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send
+from .packets import DataExchange, OperatorState, RobotState, TaskNews, as_pairs
+
+Point = Tuple[float, float]
+
+REPLY_COOLDOWN_S = 2.0
+
+
+class FlyKitesOperator:
+    """The human operator's side of the protocol (scripted in simulation)."""
+
+    serves_tasks = False
+
+    def __init__(self, setup: MissionSetup, config: Config, move: bool = True) -> None:
+        self.name = OPERATOR
+        self.setup = setup
+        self.config = config
+        self.knowledge = MapKnowledge(setup, config, min_rebuild_s=5.0)
+        self.driver = Driver(self.knowledge, config.operator_speed_mps)
+        self.log = EventLog(OPERATOR)
+        self.move_enabled = move
+        self.here: Point = setup.start
+        self.target: Point = setup.start
+        self.state = OperatorState(setup.start, setup.start, 0.0)
+        self.returns: Dict[str, float] = {r: 0.0 for r in setup.robots}
+        self.states: Dict[str, RobotState] = {}
+        self.tasks: Dict[int, TaskNews] = {}
+        self.last_reply: Dict[str, float] = {}
+        self.now = 0.0
+        self.mode = "operator"
+
+    def known_map(self) -> np.ndarray:
+        return self.knowledge.data
+
+    def drain_events(self):
+        return self.log.drain()
+
+    def step(self, obs: Observation):
+        self.now = obs.time_s
+        self.here = obs.pose.xy
+        actions: List = []
+        updated = []
+        for packet in obs.inbox:
+            body = packet.body
+            if isinstance(body, DataExchange):
+                self._absorb(packet.src, body)
+                updated.append(packet.src)
+        for src in sorted(set(updated)):
+            self.log.add(self.now, "operator_update", robot=src)
+            self._after_update(src)
+        for src in sorted(set(updated)):
+            if self.now - self.last_reply.get(src, -math.inf) >= REPLY_COOLDOWN_S:
+                actions.append(Send(Packet(OPERATOR, src, self.data_packet())))
+                self.last_reply[src] = self.now
+        if self.driver.goal is not None and obs.nav in (NavStatus.SUCCEEDED, NavStatus.IDLE):
+            self.driver.goal = None
+        return actions + self._walk()
+
+    # -- data ---------------------------------------------------------------------
+    def _absorb(self, src: str, data: DataExchange) -> None:
+        self.knowledge.merge(data.map)
+        self.returns[src] = self.now
+        for name, t in data.returns:
+            self.returns[name] = max(self.returns.get(name, -math.inf), t)
+        for st in data.states:
+            mine = self.states.get(st.name)
+            if mine is None or st.stamp_s > mine.stamp_s:
+                self.states[st.name] = st
+        for news in data.tasks:
+            mine = self.tasks.get(news.task_id)
+            if mine is None or news.stamp_s > mine.stamp_s:
+                self.tasks[news.task_id] = news
+
+    def data_packet(self) -> DataExchange:
+        states = tuple(self.states[k] for k in sorted(self.states))
+        return DataExchange(sender=OPERATOR, stamp_s=self.now, map=self.knowledge.data.copy(), states=states,
+                            returns=as_pairs(self.returns),
+                            tasks=tuple(self.tasks[k] for k in sorted(self.tasks)),
+                            operator=self.state, meeting_with="")
+
+    def _after_update(self, src: str) -> None:
+        """Hook for the task desk; the spread-only operator just maybe walks."""
+        if self.move_enabled:
+            self._follow_fleet()
+
+    # -- movement (III-B3) ----------------------------------------------------------
+    def _follow_fleet(self) -> None:
+        pts = [st.point for st in self.states.values() if st.name != OPERATOR]
+        if not pts:
+            return
+        centre = tuple(np.mean(np.array(pts, dtype=float), axis=0))
+        if distance(centre, self.here) < 2.0 * self.config.operator_step_m:
+            return
+        nav = self.knowledge.nav(self.now, force=True)
+        field = nav.field(self.here)
+        if field is None:
+            return
+        # Walk toward the known robot position nearest the centre (it lies on
+        # the known map, the centre may not).
+        goal_robot = min(pts, key=lambda p: distance(p, centre))
+        path = field.path_to(goal_robot)
+        if not path:
+            return
+        self.set_target(_point_along(path, self.config.operator_step_m))
+
+    def set_target(self, target: Point) -> bool:
+        """Walk to ``target`` (the operator's "move" action; also the rviz goal)."""
+        target = (float(target[0]), float(target[1]))
+        self.target = target
+        self.state = OperatorState(self.here, target, self.now)
+        self._pending_walk = target
+        self.log.add(self.now, "operator_move", target=target)
+        return True
+
+    def _walk(self) -> List:
+        target = getattr(self, "_pending_walk", None)
+        if target is None:
+            return []
+        self._pending_walk = None
+        action = self.driver.go(self.here, target, self.now)
+        if action is None:
+            self.target = self.here
+            self.state = OperatorState(self.here, self.here, self.now)
+            return []
+        return [action]
+
+
+def _point_along(path, max_m: float) -> Point:
+    """The point ``max_m`` metres along a polyline (or its end)."""
+    left = max_m
+    for a, b in zip(path[:-1], path[1:]):
+        seg = distance(a, b)
+        if seg >= left:
+            f = left / seg if seg > 0 else 0.0
+            return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+        left -= seg
+    return tuple(path[-1])

@@ -1,0 +1,139 @@
+"""The data that crosses the radio, as plain dataclasses.
+
+Each type has a one-to-one ROS message in ``flykites_msgs`` (see
+:mod:`flykites.ros.convert`).  Bodies are immutable snapshots: a receiver may
+keep them without copying.
+"""
+
+from dataclasses import dataclass
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+
+Point = Tuple[float, float]
+
+
+@dataclass(frozen=True)
+class PlanEvent:
+    """One confirmed event of a robot's plan Gamma_i (eq. 1).
+
+    ``kind`` is ``"meet"`` (communication event c_ij with ``partner`` at
+    ``point`` at ``time_s``), ``"return"`` (messenger return to the operator,
+    ``partner == "operator"``; ``time_s`` is the planned arrival) or ``"relay"``
+    (hold the anchor ``point`` of task ``task_id`` from ``time_s`` on).
+    """
+
+    kind: str
+    partner: str
+    point: Point
+    time_s: float
+    task_id: int = -1
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """What one robot last reported about itself (spread through the fleet)."""
+
+    name: str
+    point: Point
+    stamp_s: float
+    mode: str                         # "spread" | "messenger" | "relay" | "transition" | "task" | "idle"
+    plan: Tuple[PlanEvent, ...] = ()
+    pred: str = ""                     # ring predecessor and successor (they change in transitions)
+    succ: str = ""
+
+
+@dataclass(frozen=True)
+class TaskNews:
+    """What is known of an assistance task phi_k = (p_k, i_k, rho_k, T_k) (eq. 2).
+
+    Times are -1 until they happened.  ``status`` is one of
+    ``"discovered"``, ``"received"`` (operator knows), ``"confirmed"``
+    (operator gave T_k), ``"assigned"`` (relay roles decided), ``"active"``
+    (chain up), ``"done"``, ``"rejected"``, ``"unservable"``.
+    """
+
+    task_id: int
+    point: Point
+    robot: str
+    priority: float
+    status: str = "discovered"
+    duration_s: float = -1.0
+    discovered_s: float = -1.0
+    received_s: float = -1.0
+    confirmed_s: float = -1.0
+    done_s: float = -1.0
+    stamp_s: float = -1.0              # time of the newest change: the newest news wins
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class OperatorState:
+    """Where the operator is and where it is walking to."""
+
+    point: Point
+    target: Point
+    stamp_s: float
+
+
+@dataclass(frozen=True)
+class RelayAssignment:
+    """The relay role of one robot for task ``task_id`` (III-B2, eq. 7)."""
+
+    task_id: int
+    robot: str
+    anchor: Point
+    index: int                         # 0 = the task robot i_k at p_k, 1..L = relays toward the operator
+    chain: Tuple[str, ...] = ()        # i_k, i^1 .. i^L
+    stamp_s: float = -1.0
+
+
+@dataclass(frozen=True)
+class DataExchange:
+    """The local data D_i a robot (or the operator) sends at a meeting.
+
+    ``map`` is the sender's whole merged map (int8, mission grid shape); a
+    transport may compress it.  ``returns`` holds t^i_h (last time robot i
+    reached the operator); ``planned_returns`` the arrival times of returns
+    already confirmed by some messenger (they count for eq. 6 too).
+    """
+
+    sender: str
+    stamp_s: float
+    map: Optional[np.ndarray] = None
+    states: Tuple[RobotState, ...] = ()
+    returns: Tuple[Tuple[str, float], ...] = ()
+    planned_returns: Tuple[Tuple[str, float], ...] = ()
+    tasks: Tuple[TaskNews, ...] = ()
+    operator: Optional[OperatorState] = None
+    relays: Tuple[RelayAssignment, ...] = ()
+    meeting_with: str = ""             # the partner this exchange is a planned meeting with ("" = spontaneous)
+
+
+@dataclass(frozen=True)
+class MeetingAgreement:
+    """The outcome of eq. 5, sent by the planning robot to its partner.
+
+    ``next_meeting`` is the new confirmed event c+_ij; ``partner_goals`` the
+    frontier goals allotted to the receiver; ``messenger`` names the robot
+    that returns to the operator (eq. 6) or is empty.
+    """
+
+    planner: str
+    partner: str
+    next_meeting: PlanEvent
+    partner_goals: Tuple[Point, ...] = ()
+    messenger: str = ""
+    return_event: Optional[PlanEvent] = None
+
+
+def returns_dict(pairs: Tuple[Tuple[str, float], ...]) -> Dict[str, float]:
+    return dict(pairs)
+
+
+def as_pairs(values: Dict[str, float]) -> Tuple[Tuple[str, float], ...]:
+    return tuple(sorted(values.items()))
+
+
+__all__ = ["PlanEvent", "RobotState", "TaskNews", "OperatorState", "RelayAssignment",
+           "DataExchange", "MeetingAgreement", "returns_dict", "as_pairs"]

@@ -1,0 +1,479 @@
+"""The FlyKites robot agent: spread mode (III-A) as a protocol state machine.
+
+Each robot keeps its own map M_i, a ring predecessor and successor, and a
+plan of confirmed events (eq. 1): meetings c_ij with its two ring
+neighbours and, when it is the messenger, a return to the operator.
+
+Between events it explores frontiers it can reach and still be on time.  At
+a meeting both robots send their data D_i (map, states and plans, return
+times t^i_h, task news, the operator's position), merge, and the
+predecessor solves eq. 5 (with the return rule of eq. 6) and sends the
+agreement; then they part (IV).  Robots that meet by chance exchange data
+but plan nothing (Remark 1).  A partner who does not come within
+``meeting_wait_s`` is counted as missed and the robot goes on; both sides
+then apply the same rule and retry at the same place later.
+
+The relay-mode roles (III-B/C) are layered on top by
+:mod:`flykites.agents.relay_role`.
+"""
+
+import math
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from ..config import Config
+from ..spread.coordination import EXCHANGE_S, next_meeting, return_deadline
+from .base import Driver, EventLog, MapKnowledge, distance
+from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
+from .packets import (DataExchange, MeetingAgreement, OperatorState, PlanEvent, RelayAssignment,
+                      RobotState, TaskNews, as_pairs)
+
+Point = Tuple[float, float]
+
+AT_POINT_M = 0.6          # "at" a meeting point
+EARLY_S = 120.0           # a planned meeting may start this early if the partner is already in range
+HANDSHAKE_TIMEOUT_S = 15.0
+SPONTANEOUS_COOLDOWN_S = 30.0
+RETRY_GAP_S = 60.0        # a missed meeting is retried at the same place this much later
+CHECK_PERIOD_S = 2.0
+
+
+@dataclass
+class Handshake:
+    """A planned exchange in progress with ``partner`` (a meeting or a return)."""
+
+    event: PlanEvent
+    partner: str
+    planner: bool
+    started_s: float
+    got_data: bool = False
+    agreement: Optional[MeetingAgreement] = None
+    acked: bool = False
+    last_sent_s: float = -math.inf
+
+
+def newer_task(a: Optional[TaskNews], b: TaskNews) -> TaskNews:
+    return b if a is None or b.stamp_s > a.stamp_s else a
+
+
+class FlyKitesRobot:
+    """One robot of the FlyKites fleet (the same object runs in the embedded
+    engine and inside the ``flykites_robot`` ROS node)."""
+
+    def __init__(self, name: str, setup: MissionSetup, config: Config) -> None:
+        self.name = name
+        self.setup = setup
+        self.config = config
+        self.knowledge = MapKnowledge(setup, config, min_rebuild_s=1.0)
+        self.driver = Driver(self.knowledge, config.robot_speed_mps)
+        self.log = EventLog(name)
+        ring = list(setup.robots)
+        k = ring.index(name)
+        self.pred = ring[k - 1] if len(ring) > 1 else ""
+        self.succ = ring[(k + 1) % len(ring)] if len(ring) > 1 else ""
+        # Initially all robots stand together at the start (III-A2): the
+        # first meetings happen there at t = 0.  Robot 1's meeting with robot
+        # N comes last, when N has its other plan, so the ring plans in a chain.
+        self.plan: List[PlanEvent] = []
+        if self.succ:
+            self.plan.append(PlanEvent("meet", self.succ, setup.start, 0.0))
+        if self.pred and self.pred != self.succ:
+            self.plan.append(PlanEvent("meet", self.pred, setup.start, 0.0))
+        self.goals: List[Point] = []
+        self.avoid: List[Point] = []
+        self.returns: Dict[str, float] = {r: 0.0 for r in ring}
+        self.planned_returns: Dict[str, float] = {}
+        self.states: Dict[str, RobotState] = {}
+        self.tasks: Dict[int, TaskNews] = {}
+        self.relays: Dict[Tuple[int, str], RelayAssignment] = {}
+        self.operator = OperatorState(setup.start, setup.start, 0.0)
+        self.mode = "spread"
+        self.handshake: Optional[Handshake] = None
+        self.last_contact: Dict[str, float] = {}
+        self.misses: Dict[str, int] = {}
+        self.heading_to_event = False
+        self.next_check_s = 0.0
+        self.here: Point = setup.start
+        self.now = 0.0
+        self.finished = False
+
+    # ---------------------------------------------------------------- interface
+    def known_map(self) -> np.ndarray:
+        return self.knowledge.data
+
+    def drain_events(self):
+        return self.log.drain()
+
+    def step(self, obs: Observation):
+        self.now = now = obs.time_s
+        self.here = obs.pose.xy
+        self.knowledge.apply(obs.scan)
+        actions: List = []
+        for det in obs.detections:
+            self._on_detection(det, now)
+        for packet in obs.inbox:
+            self._on_packet(packet, obs, actions)
+        self._spontaneous(obs, actions)
+        self._events(obs, actions)
+        if self.handshake is None:
+            self._move(obs, actions)
+        return actions
+
+    # ---------------------------------------------------------------- data
+    def my_state(self) -> RobotState:
+        return RobotState(self.name, self.here, self.now, self.mode, tuple(self.plan), self.pred, self.succ)
+
+    def data_packet(self, meeting_with: str = "") -> DataExchange:
+        states = dict(self.states)
+        states[self.name] = self.my_state()
+        return DataExchange(sender=self.name, stamp_s=self.now, map=self.knowledge.data.copy(),
+                            states=tuple(states[k] for k in sorted(states)),
+                            returns=as_pairs(self.returns), planned_returns=as_pairs(self.planned_returns),
+                            tasks=tuple(self.tasks[k] for k in sorted(self.tasks)),
+                            operator=self.operator,
+                            relays=tuple(self.relays[k] for k in sorted(self.relays)),
+                            meeting_with=meeting_with)
+
+    def _send_data(self, to: str, actions: List, meeting_with: str = "") -> None:
+        actions.append(Send(Packet(self.name, to, self.data_packet(meeting_with))))
+        self.last_contact[to] = self.now
+
+    def _absorb(self, data: DataExchange) -> None:
+        """Merge another agent's data D_j into ours (maps: known beats unknown)."""
+        self.knowledge.merge(data.map)
+        for st in data.states:
+            if st.name == self.name:
+                continue
+            mine = self.states.get(st.name)
+            if mine is None or st.stamp_s > mine.stamp_s:
+                self.states[st.name] = st
+        for name, t in data.returns:
+            if t > self.returns.get(name, -math.inf):
+                self.returns[name] = t
+        for name, t in data.planned_returns:
+            if self.returns.get(name, -math.inf) < t and t > self.planned_returns.get(name, -math.inf):
+                self.planned_returns[name] = t
+        for name in [n for n, t in self.planned_returns.items() if self.returns.get(n, -math.inf) >= t - 1.0]:
+            del self.planned_returns[name]
+        for news in data.tasks:
+            self.tasks[news.task_id] = newer_task(self.tasks.get(news.task_id), news)
+        if data.operator is not None and data.operator.stamp_s > self.operator.stamp_s:
+            self.operator = data.operator
+        for ra in data.relays:
+            key = (ra.task_id, ra.robot)
+            if key not in self.relays or ra.stamp_s > self.relays[key].stamp_s:
+                self.relays[key] = ra
+
+    def _on_detection(self, det, now: float) -> None:
+        if det.task_id in self.tasks:
+            return
+        self.tasks[det.task_id] = TaskNews(det.task_id, det.location, self.name, priority=1.0,
+                                           status="discovered", discovered_s=now, stamp_s=now)
+        self.log.add(now, "task_discovered", task_id=det.task_id)
+
+    # ---------------------------------------------------------------- radio
+    def _on_packet(self, packet: Packet, obs: Observation, actions: List) -> None:
+        body = packet.body
+        src = packet.src
+        if isinstance(body, DataExchange):
+            self._absorb(body)
+            self.last_contact[src] = self.now
+            if src == OPERATOR:
+                self._returned(actions)
+            hs = self.handshake
+            if hs is not None and hs.partner == src:
+                hs.got_data = True
+            elif body.meeting_with == self.name and self._event_with(src) is not None and hs is None:
+                # The partner reached our meeting first: join the handshake.
+                self._start_handshake(self._event_with(src), actions)
+                self.handshake.got_data = True
+        elif isinstance(body, MeetingAgreement):
+            hs = self.handshake
+            if body.partner == self.name:
+                if hs is not None and hs.partner == src and not hs.planner:
+                    self._adopt_agreement(body)
+                # Echo as an acknowledgement (also for a retransmitted agreement).
+                actions.append(Send(Packet(self.name, src, body)))
+            elif body.planner == self.name and hs is not None and hs.planner and hs.partner == src:
+                hs.acked = True
+
+    def _returned(self, actions: List) -> None:
+        """We are in contact with the operator: our data reached it."""
+        first = self.now - self.returns.get(self.name, -math.inf) > 5.0
+        self.returns[self.name] = self.now
+        self.planned_returns.pop(self.name, None)
+        ret = [e for e in self.plan if e.kind == "return"]
+        if ret:
+            self.plan = [e for e in self.plan if e.kind != "return"]
+            self.log.add(self.now, "return", point=self.here)
+            if self.handshake is not None and self.handshake.partner == OPERATOR:
+                self.handshake = None
+            if self.mode == "messenger":
+                self.mode = "spread"
+        elif first:
+            self.log.add(self.now, "operator_contact", point=self.here)
+
+    def _spontaneous(self, obs: Observation, actions: List) -> None:
+        """Remark 1: exchange data with robots met by chance, plan nothing."""
+        for other in sorted(obs.neighbours):
+            if other == OPERATOR:
+                if self.now - self.last_contact.get(OPERATOR, -math.inf) >= SPONTANEOUS_COOLDOWN_S:
+                    self._send_data(OPERATOR, actions, meeting_with=OPERATOR)
+                continue
+            if self.handshake is not None and self.handshake.partner == other:
+                continue
+            if self._event_with(other) is not None and self._event_with(other).time_s - EARLY_S <= self.now:
+                continue   # a planned meeting with it is due: that is not spontaneous
+            if self.now - self.last_contact.get(other, -math.inf) >= SPONTANEOUS_COOLDOWN_S:
+                self._send_data(other, actions)
+                if self.name < other:
+                    self.log.add(self.now, "spontaneous_meeting", partner=other, point=self.here)
+
+    # ---------------------------------------------------------------- events
+    def _event_with(self, partner: str) -> Optional[PlanEvent]:
+        for e in self.plan:
+            if e.kind == "meet" and e.partner == partner:
+                return e
+        return None
+
+    def next_event(self) -> Optional[PlanEvent]:
+        return min(self.plan, key=lambda e: (e.time_s, e.partner)) if self.plan else None
+
+    def _is_planner(self, partner: str) -> bool:
+        if self.pred == self.succ:
+            return self.name < partner
+        return partner == self.succ
+
+    def _start_handshake(self, ev: PlanEvent, actions: List) -> None:
+        self.handshake = Handshake(ev, ev.partner, self._is_planner(ev.partner), self.now)
+        actions.append(Stop())
+        self._send_data(ev.partner, actions, meeting_with=ev.partner)
+        self.handshake.last_sent_s = self.now
+
+    def _events(self, obs: Observation, actions: List) -> None:
+        hs = self.handshake
+        if hs is not None:
+            self._continue_handshake(hs, obs, actions)
+            return
+        ev = self.next_event()
+        if ev is None:
+            return
+        if ev.kind == "meet":
+            if ev.partner in obs.neighbours and self.now >= ev.time_s - EARLY_S and self._may_meet(ev):
+                self._start_handshake(ev, actions)
+            elif self.now > ev.time_s + self.config.meeting_wait_s:
+                self._missed(ev)
+        elif ev.kind == "return":
+            if OPERATOR in obs.neighbours:
+                if self.now - self.last_contact.get(OPERATOR, -math.inf) >= 2.0:
+                    self._send_data(OPERATOR, actions, meeting_with=OPERATOR)
+            elif distance(self.here, self._operator_point()) < AT_POINT_M and \
+                    self.now > ev.time_s + self.config.meeting_wait_s:
+                self.plan.remove(ev)
+                self.log.add(self.now, "return_missed", point=self.here)
+                if self.mode == "messenger":
+                    self.mode = "spread"
+
+    def _may_meet(self, ev: PlanEvent) -> bool:
+        """The planner of a pair first settles an earlier-or-equal meeting
+        in which it is the partner (so plans are made in a chain, not in
+        conflict); robot 1's initial meeting with robot N is the exception."""
+        if not self._is_planner(ev.partner):
+            return True
+        for other in self.plan:
+            if other is ev or other.kind != "meet":
+                continue
+            if not self._is_planner(other.partner) and other.time_s <= ev.time_s:
+                if self.now - max(other.time_s, 0.0) > HANDSHAKE_TIMEOUT_S * 2:
+                    continue   # that partner is late: do not wait for it here
+                if other.time_s == 0.0 and self.setup.robots.index(self.name) == 0:
+                    continue
+                return False
+        return True
+
+    def _continue_handshake(self, hs: Handshake, obs: Observation, actions: List) -> None:
+        partner = hs.partner
+        if not hs.got_data:
+            if partner in obs.neighbours and self.now - hs.last_sent_s >= 2.0:
+                self._send_data(partner, actions, meeting_with=partner)
+                hs.last_sent_s = self.now
+        elif hs.planner and hs.agreement is None:
+            self._plan_with(hs, actions)
+        elif hs.planner and not hs.acked:
+            if partner in obs.neighbours and self.now - hs.last_sent_s >= 1.0:
+                actions.append(Send(Packet(self.name, partner, hs.agreement)))
+                hs.last_sent_s = self.now
+        if hs.planner and hs.acked:
+            self.handshake = None
+        elif self.now - hs.started_s > HANDSHAKE_TIMEOUT_S:
+            self.handshake = None
+            if hs.planner and hs.agreement is not None:
+                return   # adopted already; the partner will catch up or miss it
+            self.log.add(self.now, "handshake_timeout", partner=partner)
+
+    def _plan_with(self, hs: Handshake, actions: List) -> None:
+        """Steps (I)-(III) of a meeting, on the planner's side (eq. 5, eq. 6)."""
+        partner = hs.partner
+        now = self.now
+        frontiers = self.knowledge.frontiers(now)
+        nav = self.knowledge.nav(now, force=True)
+        frontiers = self.knowledge.frontiers(now)
+        mine = [e for e in self.plan if e is not hs.event and e.kind in ("meet", "return")]
+        theirs_state = self.states.get(partner)
+        theirs = [e for e in (theirs_state.plan if theirs_state else ())
+                  if e.kind in ("meet", "return") and not (e.kind == "meet" and e.partner == self.name)]
+        self.plan = [e for e in self.plan if e is not hs.event]
+        if not frontiers:
+            # Nothing left to explore here: no next meeting; both bring their data home.
+            agreement = MeetingAgreement(self.name, partner, PlanEvent("none", partner, self.here, now))
+            self._finish_meeting(hs, agreement, [], actions)
+            self._plan_final_return()
+            return
+        decision = next_meeting(nav, frontiers, self.here, now, mine, theirs, self.returns,
+                                self.planned_returns, self._operator_point(), self.config,
+                                allow_return=not any(e.kind == "return" for e in self.plan))
+        for plan in decision.plans:
+            self.log.add(now, "planner_call", wall_ms=plan.wall_ms, solver=plan.solver, feasible=plan.feasible,
+                         reward=plan.reward)
+        meet = PlanEvent("meet", partner, tuple(decision.meet_point), decision.meet_time_s)
+        ret = decision.return_event
+        if ret is not None:
+            self.plan.append(ret)
+            self.planned_returns[self.name] = ret.time_s
+            self.mode = "messenger"
+            self.log.add(now, "messenger", arrival_s=ret.time_s)
+        self.plan.append(meet)
+        self.goals = list(decision.goals_i)
+        self.avoid = list(decision.goals_j)
+        agreement = MeetingAgreement(self.name, partner, meet, tuple(decision.goals_j),
+                                     messenger=self.name if ret is not None else "", return_event=ret)
+        self._finish_meeting(hs, agreement, decision.goals_i, actions)
+
+    def _finish_meeting(self, hs: Handshake, agreement: MeetingAgreement, goals, actions: List) -> None:
+        hs.agreement = agreement
+        hs.last_sent_s = self.now
+        actions.append(Send(Packet(self.name, hs.partner, agreement)))
+        self.misses[hs.partner] = 0
+        self.log.add(self.now, "meeting", partner=hs.partner, point=self.here,
+                     next_time_s=agreement.next_meeting.time_s, next_point=agreement.next_meeting.point)
+
+    def _adopt_agreement(self, agreement: MeetingAgreement) -> None:
+        """Partner side: take the new confirmed event and our frontier goals."""
+        planner = agreement.planner
+        self.plan = [e for e in self.plan if not (e.kind == "meet" and e.partner == planner)]
+        if agreement.next_meeting.kind == "meet":
+            self.plan.append(agreement.next_meeting)
+            self.goals = list(agreement.partner_goals)
+        else:
+            self.goals = []
+            self._plan_final_return()
+        if agreement.return_event is not None:
+            self.planned_returns[planner] = agreement.return_event.time_s
+        self.misses[planner] = 0
+        self.handshake = None
+
+    def _plan_final_return(self) -> None:
+        if not any(e.kind == "return" for e in self.plan):
+            last = max([e.time_s for e in self.plan] + [self.now])
+            self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), last + 1.0))
+
+    def _missed(self, ev: PlanEvent) -> None:
+        """The partner did not come within the wait limit: go on, retry later
+        at the same place (both sides apply the same rule)."""
+        self.plan.remove(ev)
+        count = self.misses.get(ev.partner, 0) + 1
+        self.misses[ev.partner] = count
+        self.log.add(self.now, "meeting_missed", partner=ev.partner, point=ev.point)
+        retry = ev.time_s + self.config.meeting_wait_s + RETRY_GAP_S * count
+        self.plan.append(PlanEvent("meet", ev.partner, ev.point, retry))
+
+    def _operator_point(self) -> Point:
+        return tuple(self.operator.target)
+
+    # ---------------------------------------------------------------- motion
+    def _move(self, obs: Observation, actions: List) -> None:
+        now = self.now
+        ev = self.next_event()
+        goal = self.driver.goal
+        idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
+        if obs.nav == NavStatus.FAILED:
+            self.log.add(now, "replan", reason="navigation failed")
+        if ev is not None:
+            target = self._operator_point() if ev.kind == "return" else ev.point
+            if self.heading_to_event:
+                if idle and distance(self.here, target) > AT_POINT_M:
+                    self._go(target, actions)
+                return
+            if now >= self.next_check_s or idle:
+                self.next_check_s = now + CHECK_PERIOD_S
+                if self._must_leave(ev, target):
+                    self.heading_to_event = True
+                    self._go(target, actions)
+                    return
+        if not idle and now < self.next_check_s - CHECK_PERIOD_S + 0.01:
+            return
+        if not idle and goal is not None and self.knowledge.is_frontier_goal(goal, 1.5):
+            return
+        self._explore(ev, actions)
+
+    def _must_leave(self, ev: PlanEvent, target: Point) -> bool:
+        if ev.kind == "return":
+            return True
+        field = self.knowledge.nav(self.now).field(target)
+        if field is None:
+            return True
+        t = field.distance_to(self.here) / self.config.robot_speed_mps * self.config.nav_slack
+        return self.now + t + 2.0 * CHECK_PERIOD_S >= ev.time_s
+
+    def _explore(self, ev: Optional[PlanEvent], actions: List) -> None:
+        """Next frontier: first the ones allotted by the last meeting plan,
+        then any other reachable frontier that still lets us be on time."""
+        now = self.now
+        frontiers = self.knowledge.frontiers(now)
+        nav = self.knowledge.nav(now)
+        here_field = nav.field(self.here)
+        if here_field is None:
+            return
+        target = None
+        if ev is not None:
+            target = self._operator_point() if ev.kind == "return" else ev.point
+        ev_field = nav.field(target) if target is not None else None
+        speed = self.config.robot_speed_mps
+        slack = self.config.nav_slack
+        live = [g for g in self.goals if self.knowledge.is_frontier_goal(g, 1.5)]
+        self.goals = live
+        candidates: List[Tuple[float, Point]] = []
+        if frontiers:
+            pts = np.array([f.goal for f in frontiers], dtype=float)
+            d_here = here_field.distances_to(pts)
+            d_event = ev_field.distances_to(pts) if ev_field is not None else np.zeros(len(pts))
+            for k, f in enumerate(frontiers):
+                if not math.isfinite(d_here[k]) or not math.isfinite(d_event[k]):
+                    continue
+                if ev is not None and now + (d_here[k] + d_event[k]) / speed * slack + EXCHANGE_S > ev.time_s:
+                    continue
+                if any(distance(f.goal, a) < 2.0 for a in self.avoid):
+                    continue
+                allotted = any(distance(f.goal, g) < 1.5 for g in live)
+                score = d_here[k] / speed - (f.gain + 1.0) * 0.05 - (1000.0 if allotted else 0.0)
+                candidates.append((score, tuple(f.goal)))
+        candidates.sort()
+        for _, goal in candidates[:3]:
+            if self._go(goal, actions):
+                return
+        if target is not None:
+            self.heading_to_event = True
+            self._go(target, actions)
+        elif not frontiers and not self.finished:
+            self.finished = True
+            self._plan_final_return()
+
+    def _go(self, goal: Point, actions: List) -> bool:
+        action = self.driver.go(self.here, goal, self.now)
+        if action is None:
+            self.log.add(self.now, "replan", reason="goal unreachable")
+            return False
+        actions.append(action)
+        return True

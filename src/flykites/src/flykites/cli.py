@@ -1,0 +1,195 @@
+"""The ``flykites`` command.
+
+Bad input (a malformed world, task, fault or config file; an out-of-range
+value) prints one line ``flykites: error: FILE:LINE: FIELD: what was expected``
+on stderr and exits with status 2, never a traceback.
+"""
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+from typing import List, Optional
+
+from .errors import InputError
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {value}")
+    return value
+
+
+def default_tasks_for(world_path: str) -> Optional[str]:
+    """``worlds/X.tasks.yaml`` beside ``worlds/X.world`` if it exists."""
+    stem, _ = os.path.splitext(world_path)
+    candidate = stem + ".tasks.yaml"
+    return candidate if os.path.exists(candidate) else None
+
+
+def add_run_parser(sub) -> None:
+    from .methods import available_methods
+    p = sub.add_parser("run", help="run one mission in the embedded simulator")
+    p.add_argument("--world", required=True, help="Stage .world, map_server .yaml, or .png/.pgm image")
+    p.add_argument("--tasks", default=None,
+                   help="task file (default: WORLD.tasks.yaml beside the world if present; 'none' for no tasks)")
+    p.add_argument("--random-tasks", type=int, default=0, metavar="K",
+                   help="place K tasks with a seeded generator (for maps without a task file)")
+    p.add_argument("--robots", type=_positive_int, default=8)
+    p.add_argument("--method", default="flykites", choices=available_methods())
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--time-limit", type=_positive_float, default=None, metavar="S")
+    p.add_argument("--config", default=None, help="YAML parameter file (default: built-in defaults = config/flykites.yaml)")
+    p.add_argument("--resolution", type=_positive_float, default=None, help="image maps: metres per pixel")
+    p.add_argument("--faults", default=None, help="YAML fault schedule")
+    p.add_argument("--bag", default=None, help="also write a ROS 1 bag of the mission")
+    p.add_argument("--out", default=None, help="output folder (metrics.json, map.png, coverage.png, report)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+
+
+def load_inputs(args):
+    """World, tasks and config from the command-line arguments."""
+    from .config import load_config
+    from .world.model import load_world
+    from .world.tasks import load_tasks, random_tasks
+    config = load_config(args.config)
+    world = load_world(args.world, resolution=config.resolution_m, image_resolution=args.resolution)
+    tasks_path = args.tasks
+    if tasks_path is None:
+        tasks_path = default_tasks_for(args.world)
+    tasks = []
+    if tasks_path and tasks_path.lower() != "none":
+        tasks = load_tasks(tasks_path, world)
+    if args.random_tasks:
+        if args.random_tasks < 0:
+            raise InputError("<cli>", "expected K >= 0", field="--random-tasks")
+        tasks = random_tasks(world, args.random_tasks, seed=args.seed)
+    if args.robots > 200:
+        raise InputError("<cli>", f"at most 200 robots, got {args.robots}", field="--robots")
+    return world, tasks, config
+
+
+def cmd_run(args) -> int:
+    from .sim.mission import run_mission
+    world, tasks, config = load_inputs(args)
+    faults = None
+    if args.faults:
+        from .sim.faults import load_faults
+        faults = load_faults(args.faults)
+    result = run_mission(world, method=args.method, robots=args.robots, seed=args.seed, config=config,
+                         tasks=tasks, time_limit_s=args.time_limit, progress=not args.quiet,
+                         faults=faults)
+    m = result.metrics
+    print(summary_text(m))
+    if args.out:
+        write_run_outputs(args.out, result, bag=args.bag)
+        print(f"wrote {args.out}/metrics.json, map.png, coverage.png, tasks.png, report.html")
+    elif args.bag:
+        from .eval.bag import write_bag
+        write_bag(args.bag, result)
+    return 0
+
+
+def summary_text(m) -> str:
+    def fmt(v, unit="s"):
+        return "not reached" if v is None else f"{v:.1f} {unit}"
+    lines = [
+        f"{m['world']} / {m['method']} / {m['robots']} robots / seed {m['seed']}",
+        f"  reachable free area {m['reachable_area_m2']:.0f} m^2; fleet knows {100 * m['fleet_coverage']:.1f} %, "
+        f"operator {100 * m['operator_coverage']:.1f} %",
+        f"  exploration (fleet 99 %): {fmt(m['exploration_time_s'])}; operator map 99 %: {fmt(m['operator_map_time_s'])}",
+    ]
+    if m.get("tasks"):
+        lines.append(f"  tasks: {m['task_completion_pct']:.0f} % done; finish {fmt(m['finish_time_s'])}; "
+                     f"latency avg {fmt(m['avg_task_latency_s'])}, max {fmt(m['max_task_latency_s'])}")
+    lines.append(f"  meetings {m['meetings']} (+{m['spontaneous_meetings']} spontaneous), returns {m['returns']}, "
+                 f"planner calls {m['planner_calls']}")
+    lines.append(f"  simulated {m['sim_s']:.0f} s in {m['wall_s']:.1f} s wall ({m['rtf']}x real time)")
+    return "\n".join(lines)
+
+
+def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
+    """Write into a temporary folder first, then move into place, so a failed
+    run never leaves a half-written output folder."""
+    from .eval.plots import coverage_series, plot_coverage, plot_map
+    parent = os.path.dirname(os.path.abspath(out)) or "."
+    os.makedirs(parent, exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix=".flykites-", dir=parent)
+    try:
+        with open(os.path.join(tmp, "metrics.json"), "w", encoding="utf-8") as handle:
+            json.dump(result.metrics, handle, indent=2, sort_keys=False)
+            handle.write("\n")
+        plot_map(os.path.join(tmp, "map.png"), result)
+        plot_coverage(os.path.join(tmp, "coverage.png"),
+                      {result.metrics["method"]: coverage_series(result.trace)},
+                      title=f"{result.world.name}: coverage")
+        try:
+            from .eval.report import write_run_report
+        except ImportError:
+            write_run_report = None
+        if write_run_report is not None:
+            write_run_report(tmp, result)
+        if bag:
+            from .eval.bag import write_bag
+            write_bag(os.path.join(tmp, os.path.basename(bag)) if not os.path.isabs(bag) else bag, result)
+        if os.path.isdir(out):
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="flykites", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command")
+    add_run_parser(sub)
+    try:
+        from .world.cli import add_world_commands
+        add_world_commands(sub)
+    except ImportError:
+        pass
+    for module_name in ("eval.cli",):
+        try:
+            module = __import__(f"flykites.{module_name}", fromlist=["add_commands"])
+            module.add_commands(sub)
+        except ImportError:
+            pass
+    return parser
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        sys.stderr.write(f"flykites: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("flykites: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

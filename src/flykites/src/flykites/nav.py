@@ -1,0 +1,584 @@
+"""Shortest collision-free paths and travel-time estimates on a robot's own map.
+
+Planning runs on a sub-sampled lattice of the fine occupancy grid (the
+navigation function T_Nav used by the meeting planner and the relays, paper
+III-A/III-B): lattice nodes sit every ``stride`` cells, and two 8-neighbouring
+nodes are joined iff every fine cell on the straight segment between them is
+traversable.  A path through node centres is therefore a valid path on the
+fine grid (it never touches an occupied or unknown cell, nor a cell closer to
+an obstacle than the robot radius), and with ``stride=1`` the graph is the
+plain 8-connected fine grid, the exact reference.
+
+Conventions: maps are int8 arrays of shape (H, W) with -1 unknown, 0 free,
+100 occupied, row 0 at the bottom (see :mod:`flykites.grid`); points are world
+(x, y) in metres; cells are (row, col); distances are metres.
+"""
+
+import math
+from collections import OrderedDict
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .grid import FREE, OCCUPIED
+
+Point = Tuple[float, float]
+
+# The 8 lattice directions (d_row, d_col); the first four are the "forward"
+# half, the last four their opposites.
+_DIRS = ((0, 1), (1, 0), (1, 1), (1, -1), (0, -1), (-1, 0), (-1, -1), (-1, 1))
+
+
+# ---------------------------------------------------------------------------------------
+# masks and segments
+# ---------------------------------------------------------------------------------------
+def traversable(map_data: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Cells a disc robot of ``radius_cells`` may be centred on.
+
+    Known free cells whose Euclidean distance (cell centre to cell centre) to the
+    nearest known occupied cell is ``> radius_cells``; this equals
+    ``free & (scipy.ndimage.distance_transform_edt(map != OCCUPIED) > radius_cells)``
+    but is computed as a dilation of the occupied mask by the disc, decomposed
+    into one horizontal run per row offset: O(radius) shifted ORs instead of a
+    full distance transform (~0.5 ms vs ~30 ms on an 800 x 600 map).  Unknown
+    cells are not inflated (the robot may approach unknown space, as a costmap
+    that allows unknown near frontiers) but are never traversable themselves.
+
+    Args:
+        map_data: int8 array (H, W), values -1/0/100.
+        radius_cells: robot radius in cells (radius_m / resolution).
+
+    Returns:
+        bool array (H, W).
+    """
+    data = np.asarray(map_data)
+    free = data == FREE
+    occ = data == OCCUPIED
+    r2 = float(radius_cells) ** 2 if radius_cells > 0 else 0.0
+    reach = int(math.floor(math.sqrt(r2))) if r2 > 0 else 0
+    if not occ.any() or reach == 0:
+        return free
+    h, w = occ.shape
+    # half-width of the disc's run at each row offset: largest k with dr^2 + k^2 <= r^2
+    half = []
+    for dr in range(reach + 1):
+        k = int(math.floor(math.sqrt(max(r2 - dr * dr, 0.0))))
+        while k > 0 and dr * dr + k * k > r2:
+            k -= 1
+        while dr * dr + (k + 1) ** 2 <= r2:
+            k += 1
+        half.append(k)
+    # horizontal dilations occ dilated by runs of half-width 0..reach
+    runs = [occ]
+    cur = occ
+    for k in range(1, max(half) + 1):
+        nxt = cur.copy()
+        if k < w:
+            nxt[:, k:] |= occ[:, :-k]
+            nxt[:, :-k] |= occ[:, k:]
+        runs.append(nxt)
+        cur = nxt
+    blocked = runs[half[0]].copy()
+    for dr in range(1, reach + 1):
+        if dr >= h:
+            break
+        run = runs[half[dr]]
+        blocked[dr:] |= run[:-dr]
+        blocked[:-dr] |= run[dr:]
+    return free & ~blocked
+
+
+def _segment_samples(r0: np.ndarray, c0: np.ndarray, r1: np.ndarray,
+                     c1: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fine cells of the discrete straight segments (r0, c0) -> (r1, c1).
+
+    A segment of ``n = max(|dr|, |dc|)`` steps visits ``n + 1`` cells, the
+    rounded points ``start + k/n * (end - start)``, k = 0..n (DDA; exact
+    integer arithmetic).  Arrays of shape (m,) in; returns ``(starts (m,),
+    rows (t,), cols (t,))`` where segment i owns samples ``starts[i]:`` up to
+    the next start.
+    """
+    r0 = np.asarray(r0, dtype=np.int64).ravel()
+    c0 = np.asarray(c0, dtype=np.int64).ravel()
+    dr = np.asarray(r1, dtype=np.int64).ravel() - r0
+    dc = np.asarray(c1, dtype=np.int64).ravel() - c0
+    n = np.maximum(np.abs(dr), np.abs(dc))
+    counts = n + 1
+    starts = np.cumsum(counts) - counts
+    seg = np.repeat(np.arange(r0.size), counts)
+    k = np.arange(int(counts.sum())) - starts[seg]
+    den = 2 * np.maximum(n, 1)[seg]
+    # round half up: floor(k*d/n + 1/2) = floor((2 k d + n) / 2n)
+    nn = np.maximum(n, 1)[seg]
+    rows = r0[seg] + (2 * k * dr[seg] + nn) // den
+    cols = c0[seg] + (2 * k * dc[seg] + nn) // den
+    return starts, rows, cols
+
+
+def _segments_clear(mask: np.ndarray, r0: np.ndarray, c0: np.ndarray, r1: np.ndarray,
+                    c1: np.ndarray) -> np.ndarray:
+    """Whether every fine cell of each segment lies inside ``mask`` and is True; (m,) bool."""
+    r0 = np.asarray(r0, dtype=np.int64).ravel()
+    if r0.size == 0:
+        return np.zeros(0, dtype=bool)
+    starts, rows, cols = _segment_samples(r0, c0, r1, c1)
+    h, w = mask.shape
+    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    ok = np.zeros(rows.shape, dtype=bool)
+    ok[inside] = mask[rows[inside], cols[inside]]
+    return np.logical_and.reduceat(ok, starts)
+
+
+def _cells_of(points: np.ndarray, resolution: float, origin: Point) -> Tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) int64 of world points (k, 2) [x, y]; not clipped (as Grid.cell_of)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    rows = np.floor((pts[:, 1] - origin[1]) / resolution).astype(np.int64)
+    cols = np.floor((pts[:, 0] - origin[0]) / resolution).astype(np.int64)
+    return rows, cols
+
+
+# ---------------------------------------------------------------------------------------
+# free functions on paths
+# ---------------------------------------------------------------------------------------
+def path_length(path: Optional[Sequence[Point]]) -> float:
+    """Length in metres of a polyline of world points (0 for fewer than two points)."""
+    if path is None or len(path) < 2:
+        return 0.0
+    pts = np.asarray(path, dtype=float).reshape(-1, 2)
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+
+
+def path_is_clear(trav: np.ndarray, path: Sequence[Point], resolution: float,
+                  origin: Point) -> bool:
+    """Whether every fine cell on every segment of ``path`` is traversable.
+
+    Used to notice that a newly seen obstacle blocks the remaining path (then
+    the robot replans).  Segments are discretised as in :class:`NavGraph`, so
+    any path it returns is clear on the mask it was built on.
+
+    Args:
+        trav: bool (H, W) traversable mask (see :func:`traversable`).
+        path: world points (x, y) in metres; an empty path is clear.
+        resolution: metres per cell.
+        origin: world (x, y) of the corner of cell (0, 0).
+    """
+    if path is None or len(path) == 0:
+        return True
+    rows, cols = _cells_of(np.asarray(path, dtype=float), resolution, origin)
+    if rows.size == 1:
+        return bool(_segments_clear(trav, rows, cols, rows, cols)[0])
+    return bool(_segments_clear(trav, rows[:-1], cols[:-1], rows[1:], cols[1:]).all())
+
+
+def travel_time(distance_m: float, speed_mps: float) -> float:
+    """Seconds to drive ``distance_m`` at ``speed_mps`` (inf stays inf)."""
+    if not speed_mps > 0:
+        raise ValueError(f"speed must be > 0 m/s, got {speed_mps!r}")
+    return float(distance_m) / float(speed_mps)
+
+
+# ---------------------------------------------------------------------------------------
+# the lattice graph
+# ---------------------------------------------------------------------------------------
+class NavGraph:
+    """Shortest paths on a lattice of traversable cells of one (immutable) map.
+
+    Args:
+        map_data: int8 (H, W), values -1/0/100; copied into the traversable mask,
+            so later edits of the array do not affect the graph.
+        resolution: metres per cell.
+        origin: world (x, y) of the corner of cell (0, 0), metres.
+        radius_m: robot radius; cells nearer than this to an occupied cell are
+            not traversable.
+        stride: lattice spacing in cells (1 = the plain 8-connected fine grid).
+        cache_size: number of single-source fields kept (LRU, keyed by node).
+        direct_m: two points at most this far apart (m) whose straight segment
+            is traversable are joined directly, bypassing the lattice (removes
+            the lattice detour on short hops).
+
+    Attributes:
+        trav: bool (H, W) traversable mask.
+        node_cells: int64 (n, 2) fine [row, col] of each node.
+        node_points: float (n, 2) world [x, y] of each node (cell centres).
+        node_index: int64 (Hl, Wl) lattice -> node id, -1 where no node.
+        graph: scipy CSR (n, n), symmetric, edge weights in metres.
+    """
+
+    def __init__(self, map_data: np.ndarray, resolution: float, origin: Point,
+                 radius_m: float, stride: int = 3, cache_size: int = 32,
+                 direct_m: float = 3.0) -> None:
+        if stride < 1:
+            raise ValueError(f"stride must be >= 1, got {stride!r}")
+        self.resolution = float(resolution)
+        self.origin = (float(origin[0]), float(origin[1]))
+        self.radius_m = float(radius_m)
+        self.stride = int(stride)
+        self.offset = self.stride // 2
+        self.direct_m = float(direct_m)
+        self.cache_size = int(cache_size)
+        self.trav = traversable(map_data, self.radius_m / self.resolution)
+        # node -> (limit_m, distances (n,), predecessors (n,) or None until a path is asked for)
+        self._cache: "OrderedDict[int, Tuple[float, np.ndarray, Optional[np.ndarray]]]" = OrderedDict()
+        self._tree = None
+        self._build()
+
+    # -- construction -------------------------------------------------------------------
+    def _build(self) -> None:
+        s, off = self.stride, self.offset
+        h, w = self.trav.shape
+        hl = (h - off - 1) // s + 1 if h > off else 0
+        wl = (w - off - 1) // s + 1 if w > off else 0
+        self.lattice_shape = (hl, wl)
+        # pad by one stride of False so every shifted slice has the lattice shape
+        pad = np.zeros((h + 2 * s, w + 2 * s), dtype=bool)
+        pad[s:s + h, s:s + w] = self.trav
+        base = s + off
+
+        def lattice_slice(dr: int, dc: int) -> np.ndarray:
+            r0, c0 = base + dr, base + dc
+            return pad[r0:r0 + s * hl:s, c0:c0 + s * wl:s]
+
+        nodes = lattice_slice(0, 0)
+        index = np.full((hl + 2, wl + 2), -1, dtype=np.int64)  # one lattice cell of margin
+        n = int(np.count_nonzero(nodes))
+        index[1:-1, 1:-1][nodes] = np.arange(n)
+        self.node_index = index[1:-1, 1:-1]
+        li, lj = np.nonzero(nodes)
+        self.node_cells = np.stack([off + s * li, off + s * lj], axis=1).astype(np.int64)
+        self.node_points = np.stack(
+            [self.origin[0] + (self.node_cells[:, 1] + 0.5) * self.resolution,
+             self.origin[1] + (self.node_cells[:, 0] + 0.5) * self.resolution], axis=1)
+
+        # clear[d][i, j]: every fine cell from node (i, j) to (i+di, j+dj) is traversable
+        nbr = np.full((n, 8), -1, dtype=np.int64)
+        wts = np.zeros(8)
+        for d, (di, dj) in enumerate(_DIRS[:4]):
+            ok = np.ones((hl, wl), dtype=bool)
+            for k in range(s + 1):
+                ok &= lattice_slice(k * di, k * dj)
+            ii, jj = np.nonzero(ok)
+            a = index[ii + 1, jj + 1]
+            b = index[ii + 1 + di, jj + 1 + dj]
+            nbr[a, d] = b
+            nbr[b, d + 4] = a
+            wts[d] = wts[d + 4] = s * self.resolution * math.hypot(di, dj)
+        has = nbr >= 0
+        counts = has.sum(axis=1)
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        indices = nbr[has]
+        weights = np.broadcast_to(wts, (n, 8))[has]
+        self.graph = csr_matrix((weights, indices.astype(np.int32), indptr.astype(np.int32)),
+                                shape=(n, n))
+
+    @classmethod
+    def from_grid(cls, grid, radius_m: float, stride: int = 3, **kwargs) -> "NavGraph":
+        """Build from a :class:`flykites.grid.Grid`."""
+        return cls(grid.data, grid.resolution, grid.origin, radius_m, stride, **kwargs)
+
+    # -- lookups ------------------------------------------------------------------------
+    @property
+    def n_nodes(self) -> int:
+        return int(self.node_points.shape[0])
+
+    @property
+    def tree(self):
+        """A scipy.spatial.cKDTree over ``node_points`` (built on first use)."""
+        if self._tree is None:
+            from scipy.spatial import cKDTree
+            self._tree = cKDTree(self.node_points, balanced_tree=False, compact_nodes=False)
+        return self._tree
+
+    def node_of_cell(self, cell: Tuple[int, int]) -> Optional[int]:
+        """The node id sitting exactly on fine cell (row, col), or None."""
+        r, c = int(cell[0]), int(cell[1])
+        s, off = self.stride, self.offset
+        if (r - off) % s or (c - off) % s:
+            return None
+        i, j = (r - off) // s, (c - off) // s
+        hl, wl = self.lattice_shape
+        if not (0 <= i < hl and 0 <= j < wl):
+            return None
+        node = int(self.node_index[i, j])
+        return node if node >= 0 else None
+
+    def cell_of(self, point: Point) -> Tuple[int, int]:
+        """Fine (row, col) holding world point (x, y); not clipped."""
+        rows, cols = _cells_of(np.asarray(point, dtype=float), self.resolution, self.origin)
+        return int(rows[0]), int(cols[0])
+
+    def is_traversable(self, point: Point) -> bool:
+        r, c = self.cell_of(point)
+        h, w = self.trav.shape
+        return 0 <= r < h and 0 <= c < w and bool(self.trav[r, c])
+
+    def segments_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether the straight segments a[i] -> b[i] (world, (m, 2)) are traversable; (m,) bool."""
+        ra, ca = _cells_of(a, self.resolution, self.origin)
+        rb, cb = _cells_of(b, self.resolution, self.origin)
+        return _segments_clear(self.trav, ra, ca, rb, cb)
+
+    def snap_many(self, points: np.ndarray, max_m: float = 1.5) -> Tuple[np.ndarray, np.ndarray]:
+        """Vectorised :meth:`snap`: (nodes (k,) int64, -1 if none; legs (k,) metres, inf if none).
+
+        Candidates are the lattice nodes within ``max_m`` of each point (a
+        window of the lattice, no tree needed); the nearest one joined to the
+        point's fine cell by a traversable straight segment wins (ties: lower id).
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        k = pts.shape[0]
+        nodes = np.full(k, -1, dtype=np.int64)
+        legs = np.full(k, np.inf)
+        if k == 0 or self.n_nodes == 0:
+            return nodes, legs
+        s, off = self.stride, self.offset
+        hl, wl = self.lattice_shape
+        rows, cols = _cells_of(pts, self.resolution, self.origin)
+        reach = int(math.ceil(max_m / (s * self.resolution))) + 1
+        span = np.arange(-reach, reach + 1)
+        li = ((rows - off) // s)[:, None, None] + span[None, :, None]
+        lj = ((cols - off) // s)[:, None, None] + span[None, None, :]
+        li, lj = np.broadcast_arrays(li, lj)
+        owner = np.broadcast_to(np.arange(k)[:, None, None], li.shape)
+        li, lj, owner = li.ravel(), lj.ravel(), owner.ravel()
+        inside = (li >= 0) & (li < hl) & (lj >= 0) & (lj < wl)
+        li, lj, owner = li[inside], lj[inside], owner[inside]
+        cand = self.node_index[li, lj]
+        keep = cand >= 0
+        cand, owner = cand[keep], owner[keep]
+        dist = np.hypot(*(self.node_points[cand] - pts[owner]).T)
+        near = dist <= max_m
+        cand, owner, dist = cand[near], owner[near], dist[near]
+        if cand.size == 0:
+            return nodes, legs
+        clear = _segments_clear(self.trav, rows[owner], cols[owner],
+                                self.node_cells[cand, 0], self.node_cells[cand, 1])
+        cand, owner, dist = cand[clear], owner[clear], dist[clear]
+        if cand.size == 0:
+            return nodes, legs
+        order = np.lexsort((cand, dist, owner))
+        owner_sorted = owner[order]
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = owner_sorted[1:] != owner_sorted[:-1]
+        best = order[first]
+        nodes[owner[best]] = cand[best]
+        legs[owner[best]] = dist[best]
+        return nodes, legs
+
+    def snap(self, point: Point, max_m: float = 1.5) -> Optional[int]:
+        """The nearest node within ``max_m`` joined to the point's fine cell by a
+        straight traversable segment, or None (e.g. a closed pocket, or the point
+        itself on a non-traversable cell).  The point's cell need not be a node."""
+        nodes, _ = self.snap_many(np.asarray(point, dtype=float), max_m)
+        return int(nodes[0]) if nodes[0] >= 0 else None
+
+    # -- shortest paths -----------------------------------------------------------------
+    def _rows(self, nodes: Sequence[int], limit_m: float,
+              skip_last: bool = False) -> Dict[int, np.ndarray]:
+        """Graph distances (n,) from each node, using and filling the cache.
+
+        One multi-source dijkstra (without predecessors: they are computed
+        later only if a path is asked for) over the nodes not cached.  With
+        ``skip_last`` the last uncached node is left out (a symmetric matrix
+        gets its row from the columns of the others).
+        """
+        rows: Dict[int, np.ndarray] = {}
+        missing = []
+        for v in dict.fromkeys(int(v) for v in nodes):
+            entry = self._cache.get(v)
+            if entry is not None and entry[0] >= limit_m:
+                self._cache.move_to_end(v)
+                rows[v] = entry[1]
+            else:
+                missing.append(v)
+        if skip_last and missing:
+            missing = missing[:-1]
+        if missing:
+            dist = dijkstra(self.graph, directed=True, indices=missing, limit=limit_m)
+            for row, v in enumerate(missing):
+                rows[v] = dist[row]
+                self._store(v, limit_m, dist[row], None)
+        return rows
+
+    def _store(self, node: int, limit_m: float, dist: np.ndarray,
+               pred: Optional[np.ndarray]) -> None:
+        self._cache[node] = (limit_m, dist, pred)
+        self._cache.move_to_end(node)
+        while len(self._cache) > max(self.cache_size, 1):
+            self._cache.popitem(last=False)
+
+    def _predecessors(self, node: int, limit_m: float) -> np.ndarray:
+        """Predecessor array (n,) of the shortest-path tree from ``node`` (cached)."""
+        entry = self._cache.get(node)
+        if entry is not None and entry[0] >= limit_m:
+            if entry[2] is not None:
+                return entry[2]
+            limit_m = entry[0]  # keep the wider search of the cached row
+        dist, pred = dijkstra(self.graph, directed=True, indices=node,
+                              return_predecessors=True, limit=limit_m)
+        self._store(node, limit_m, dist, pred)
+        return pred
+
+    def field(self, source: Point, limit_m: float = math.inf,
+              max_snap_m: float = 1.5) -> Optional["DistanceField"]:
+        """Distances and paths from ``source`` to everywhere (single-source dijkstra).
+
+        Fields are cached per snapped node (LRU of ``cache_size``): the graph is
+        immutable, so two sources snapping to the same node share the arrays.
+        ``limit_m`` bounds the search (graph metres from the source node): farther
+        points are reported unreachable.  None if ``source`` snaps to no node.
+        """
+        nodes, legs = self.snap_many(np.asarray(source, dtype=float), max_snap_m)
+        node = int(nodes[0])
+        if node < 0:
+            return None
+        limit_m = float(limit_m)
+        entry = self._cache.get(node)
+        if entry is None or entry[0] < limit_m:
+            self._predecessors(node, limit_m)
+            entry = self._cache[node]
+        else:
+            self._cache.move_to_end(node)
+        return DistanceField(self, (float(source[0]), float(source[1])), node, float(legs[0]),
+                             entry[1], limit_m, max_snap_m)
+
+    def _direct(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Straight distances a[i] -> b[i] where short enough and traversable, else inf; (m,)."""
+        a = np.asarray(a, dtype=float).reshape(-1, 2)
+        b = np.asarray(b, dtype=float).reshape(-1, 2)
+        d = np.hypot(*(b - a).T)
+        out = np.full(d.shape, np.inf)
+        near = d <= self.direct_m
+        if near.any():
+            clear = self.segments_clear(a[near], b[near])
+            out[np.flatnonzero(near)[clear]] = d[near][clear]
+        return out
+
+    def distance_matrix(self, points: Sequence[Point], limit_m: float = math.inf,
+                        max_snap_m: float = 1.5) -> np.ndarray:
+        """Symmetric (k, k) metres between all pairs of points; inf if unreachable.
+
+        One multi-source dijkstra over the distinct snapped nodes not yet cached
+        (their fields are cached for later :meth:`field` calls).
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        k = pts.shape[0]
+        out = np.full((k, k), np.inf)
+        if k == 0:
+            return out
+        nodes, legs = self.snap_many(pts, max_snap_m)
+        ok = np.flatnonzero(nodes >= 0)
+        if ok.size:
+            limit_m = float(limit_m)
+            rows = self._rows(nodes[ok], limit_m, skip_last=True)
+            for i in ok:
+                row = rows.get(int(nodes[i]))
+                if row is None:
+                    # the row is the transpose of the others' columns, except
+                    # between points that share this very node
+                    same = ok[nodes[ok] == nodes[i]]
+                    out[i, same] = legs[i] + legs[same]
+                    continue
+                graph_d = row[nodes[ok]]
+                if math.isfinite(limit_m):
+                    graph_d = np.where(graph_d > limit_m, np.inf, graph_d)
+                out[i, ok] = legs[i] + graph_d + legs[ok]
+        iu, ju = np.triu_indices(k, 1)
+        direct = self._direct(pts[iu], pts[ju])
+        out[iu, ju] = np.minimum(out[iu, ju], direct)
+        out = np.minimum(out, out.T)
+        np.fill_diagonal(out, 0.0)
+        return out
+
+    def path(self, a: Point, b: Point, max_snap_m: float = 1.5) -> Optional[List[Point]]:
+        """A collision-free path a -> b (world points, a first, b last), or None."""
+        f = self.field(a, max_snap_m=max_snap_m)
+        if f is None:
+            if math.isfinite(self._direct(np.asarray(a), np.asarray(b))[0]):
+                return [(float(a[0]), float(a[1])), (float(b[0]), float(b[1]))]
+            return None
+        return f.path_to(b)
+
+    def distance(self, a: Point, b: Point) -> float:
+        """Metres along the shortest path a -> b (inf if unreachable)."""
+        return float(self.distance_matrix([a, b])[0, 1])
+
+
+class DistanceField:
+    """Shortest distances from one source point, from a single-source dijkstra.
+
+    Attributes:
+        source: world (x, y) of the source point.
+        source_node: node the source snapped to.
+        source_leg_m: straight distance source -> source node.
+        distances: (n,) graph metres from the source node to every node (shared
+            with the graph's cache: do not modify).
+        limit_m: search bound the field was asked with.
+    """
+
+    def __init__(self, nav: NavGraph, source: Point, source_node: int, source_leg_m: float,
+                 distances: np.ndarray, limit_m: float, max_snap_m: float = 1.5) -> None:
+        self.nav = nav
+        self.source = source
+        self.source_node = source_node
+        self.source_leg_m = source_leg_m
+        self.distances = distances
+        self.limit_m = limit_m
+        self.max_snap_m = max_snap_m
+
+    @property
+    def predecessors(self) -> np.ndarray:
+        """(n,) predecessor node ids of the shortest-path tree (-9999: source or unreached)."""
+        return self.nav._predecessors(self.source_node, self.limit_m)
+
+    def _resolve(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(total metres (k,), goal nodes (k,), direct (k,) bool) for goal points (k, 2)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        nodes, legs = self.nav.snap_many(pts, self.max_snap_m)
+        total = np.full(pts.shape[0], np.inf)
+        ok = nodes >= 0
+        graph_d = self.distances[nodes[ok]]
+        if math.isfinite(self.limit_m):
+            graph_d = np.where(graph_d > self.limit_m, np.inf, graph_d)
+        total[ok] = self.source_leg_m + graph_d + legs[ok]
+        direct = self.nav._direct(np.broadcast_to(np.asarray(self.source), pts.shape), pts)
+        use_direct = direct <= total
+        total = np.where(use_direct, direct, total)
+        return total, nodes, use_direct & np.isfinite(direct)
+
+    def distance_to(self, point: Point) -> float:
+        """Metres from the source to ``point`` along the shortest path (inf if unreachable)."""
+        return float(self._resolve(np.asarray(point, dtype=float))[0][0])
+
+    def distances_to(self, points: np.ndarray) -> np.ndarray:
+        """Metres from the source to each of ``points`` (k, 2); (k,) with inf if unreachable."""
+        return self._resolve(points)[0]
+
+    def path_to(self, point: Point) -> Optional[List[Point]]:
+        """World points: the source, the lattice nodes, then ``point`` exactly; None if unreachable."""
+        total, nodes, direct = self._resolve(np.asarray(point, dtype=float))
+        goal = (float(point[0]), float(point[1]))
+        if not math.isfinite(total[0]):
+            return None
+        if direct[0]:
+            return [self.source, goal]
+        chain = []
+        v = int(nodes[0])
+        pred = self.predecessors
+        while v >= 0 and v != self.source_node:
+            chain.append(v)
+            v = int(pred[v])
+        if v != self.source_node:
+            return None
+        chain.append(self.source_node)
+        chain.reverse()
+        out = [self.source]
+        for p in self.nav.node_points[chain]:
+            q = (float(p[0]), float(p[1]))
+            if q != out[-1]:
+                out.append(q)
+        if goal != out[-1]:
+            out.append(goal)
+        return out

@@ -1,0 +1,114 @@
+"""Set up and run one mission in the embedded simulator; compute its metrics."""
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from ..agents.interface import OPERATOR, MissionSetup, robot_name
+from ..config import Config
+from ..mapping import reachable_mask
+from ..methods import build_method, link_model_for
+from ..world.model import World
+from ..world.tasks import TaskSpec
+from .engine import Engine
+from .metrics import compute_metrics
+from .recorder import Recorder, Trace
+from .task_monitor import TaskMonitor
+
+
+@dataclass
+class MissionResult:
+    metrics: Dict[str, Any]
+    trace: Trace
+    engine: Engine
+    world: World
+    reachable: np.ndarray
+    tasks: List[TaskSpec]
+
+
+def make_setup(world: World, robots: int, config: Config) -> MissionSetup:
+    return MissionSetup(grid_shape=world.truth.data.shape, resolution=world.truth.resolution,
+                        origin=world.truth.origin,
+                        robots=tuple(robot_name(i) for i in range(1, robots + 1)),
+                        start=world.operator_start)
+
+
+def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: int = 0,
+                config: Optional[Config] = None, tasks: Sequence[TaskSpec] = (),
+                time_limit_s: Optional[float] = None, progress: bool = False,
+                method_options: Optional[Dict[str, Any]] = None,
+                on_step: Optional[Callable[[Engine], None]] = None,
+                faults: Optional[Any] = None) -> MissionResult:
+    """Run ``method`` on ``world`` until the operator holds the map and every
+    task is finished (done or reported unservable), or the time limit.
+
+    Deterministic for a given (world, method, robots, seed, config, tasks).
+    """
+    config = config or Config()
+    limit = time_limit_s if time_limit_s is not None else config.time_limit_s
+    setup = make_setup(world, robots, config)
+    agents = build_method(method, setup, config, OPERATOR, seed=seed, **(method_options or {}))
+    starts = dict(zip(setup.robots, world.start_positions(robots, config.robot_radius_m)))
+    starts[OPERATOR] = world.operator_start
+    reachable = reachable_mask(world.truth, world.operator_start, config.robot_radius_m)
+    engine = Engine(world.truth, agents, starts, config, link_model_for(method, world.truth, config),
+                    tasks=[(t.id, t.location) for t in tasks], rng_seed=seed)
+    recorder = Recorder(engine.order, reachable, config.sample_interval_s,
+                        coverage_goal=config.coverage_goal)
+    monitor = TaskMonitor(list(tasks), engine.radio.model, config)
+    engine.observers.append(recorder)
+    engine.observers.append(monitor)
+    if on_step is not None:
+        engine.observers.append(on_step)
+    wall0 = time.perf_counter()
+    bar = _Progress(limit, enabled=progress, label=f"{world.name}/{method}/seed{seed}")
+    while engine.time_s < limit:
+        engine.step()
+        if recorder.operator_map_time_s is not None and monitor.all_finished(engine):
+            break
+        bar.update(engine.time_s, recorder.fleet_cov, recorder.operator_cov)
+    recorder.sample(engine)
+    wall = time.perf_counter() - wall0
+    bar.close(engine.time_s, recorder.fleet_cov, recorder.operator_cov)
+    metrics = compute_metrics(world=world, method=method, robots=robots, seed=seed, config=config,
+                              engine=engine, recorder=recorder, monitor=monitor,
+                              reachable=reachable, wall_s=wall)
+    return MissionResult(metrics, recorder.trace, engine, world, reachable, list(tasks))
+
+
+class _Progress:
+    """A one-line progress bar on stderr (simulated time, coverage)."""
+
+    def __init__(self, total_s: float, enabled: bool, label: str) -> None:
+        self.total = total_s
+        self.enabled = enabled and sys.stderr is not None
+        self.label = label
+        self.next_wall = 0.0
+
+    def update(self, now_s: float, fleet: float, operator: float) -> None:
+        if not self.enabled:
+            return
+        wall = time.perf_counter()
+        if wall < self.next_wall:
+            return
+        self.next_wall = wall + 0.25
+        self._draw(now_s, fleet, operator, "\r")
+
+    def _draw(self, now_s: float, fleet: float, operator: float, end: str) -> None:
+        width = 24
+        frac = min(1.0, operator)
+        filled = int(round(frac * width))
+        bar = "#" * filled + "-" * (width - filled)
+        sys.stderr.write(f"{end}{self.label} [{bar}] t={now_s:7.1f}s fleet {fleet * 100:5.1f}% "
+                         f"operator {operator * 100:5.1f}%")
+        sys.stderr.flush()
+
+    def close(self, now_s: float, fleet: float, operator: float) -> None:
+        if self.enabled:
+            self._draw(now_s, fleet, operator, "\r")
+            sys.stderr.write("\n")
+            sys.stderr.flush()

@@ -1,0 +1,119 @@
+"""Checks assistance tasks against Def. 2 from the true state, every step.
+
+A task phi_k counts as accomplished only when its robot i_k stands at p_k and
+an unbroken chain of linked agents joins i_k to the operator for T_k seconds
+(the task's ``duration_s``), measured on the true positions with the
+communication model.  A break is recorded and the clock restarts.  Nothing is
+assumed from what the agents believe.
+"""
+
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Sequence, Set, Tuple
+
+from ..agents.interface import OPERATOR
+from ..config import Config
+from ..world.tasks import TaskSpec
+
+AT_TASK_M = 0.6   # i_k "is at p_k" within this distance (a goal tolerance of move_base size)
+
+
+@dataclass
+class TaskTruth:
+    spec: TaskSpec
+    robot: Optional[str] = None
+    discovered_s: Optional[float] = None
+    hold_start_s: Optional[float] = None
+    chain_ready_s: Optional[float] = None
+    completed_s: Optional[float] = None
+    breaks: int = 0
+    chain: Tuple[str, ...] = ()
+    finished_unserved: bool = False
+
+
+class TaskMonitor:
+    def __init__(self, tasks: Sequence[TaskSpec], link_model, config: Config) -> None:
+        self.tasks: Dict[int, TaskTruth] = {t.id: TaskTruth(t) for t in tasks}
+        self.link_model = link_model
+        self.config = config
+        self.unservable: Dict[int, str] = {}
+
+    def __call__(self, engine) -> None:
+        now = engine.time_s
+        graph = None
+        for tid, truth in self.tasks.items():
+            if truth.completed_s is not None:
+                continue
+            if truth.robot is None and tid in engine.task_owner:
+                truth.robot = engine.task_owner[tid]
+                truth.discovered_s = now
+            if truth.robot is None:
+                continue
+            body = engine.bodies[truth.robot]
+            p = truth.spec.location
+            at_task = body.alive and ((body.x - p[0]) ** 2 + (body.y - p[1]) ** 2) ** 0.5 <= AT_TASK_M
+            chain: Optional[List[str]] = None
+            if at_task:
+                if graph is None:
+                    graph = _adjacency(engine.links)
+                chain = _shortest_chain(graph, truth.robot, OPERATOR)
+            if chain is not None:
+                if truth.hold_start_s is None:
+                    truth.hold_start_s = now
+                    truth.chain = tuple(chain)
+                if now - truth.hold_start_s + 1e-9 >= truth.spec.duration_s:
+                    truth.completed_s = now
+                    truth.chain_ready_s = truth.hold_start_s
+            elif truth.hold_start_s is not None:
+                truth.breaks += 1
+                truth.hold_start_s = None
+
+    def mark_unservable(self, task_id: int, reason: str) -> None:
+        if task_id in self.tasks and self.tasks[task_id].completed_s is None:
+            self.unservable[task_id] = reason
+
+    def all_finished(self, engine) -> bool:
+        """Every task is accomplished, or was reported unservable by the
+        operator, or the method serves no tasks at all."""
+        if not getattr(engine.agents.get(OPERATOR), "serves_tasks", False):
+            return True
+        operator = engine.agents[OPERATOR]
+        for tid, truth in self.tasks.items():
+            if truth.completed_s is not None:
+                continue
+            reason = operator.unservable_reason(tid) if hasattr(operator, "unservable_reason") else None
+            if reason:
+                self.unservable[tid] = reason
+                continue
+            return False
+        return True
+
+
+def _adjacency(links) -> Dict[str, Set[str]]:
+    graph: Dict[str, Set[str]] = {}
+    for a, b in links:
+        graph.setdefault(a, set()).add(b)
+        graph.setdefault(b, set()).add(a)
+    return graph
+
+
+def _shortest_chain(graph: Dict[str, Set[str]], src: str, dst: str) -> Optional[List[str]]:
+    """Breadth-first chain of linked agents from ``src`` to ``dst`` (eq. 3)."""
+    if src == dst:
+        return [src]
+    parent = {src: ""}
+    frontier = [src]
+    while frontier:
+        nxt = []
+        for node in frontier:
+            for other in sorted(graph.get(node, ())):
+                if other in parent:
+                    continue
+                parent[other] = node
+                if other == dst:
+                    chain = [dst]
+                    while chain[-1] != src:
+                        chain.append(parent[chain[-1]])
+                    return chain[::-1]
+                nxt.append(other)
+        frontier = nxt
+    return None

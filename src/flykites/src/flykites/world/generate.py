@@ -1,0 +1,649 @@
+"""Deterministic generators of the project's two worlds and a Stage worldfile writer.
+
+* :func:`generate_cave` -- a subterranean cave like the paper's (V-A: 65 m x 57 m,
+  about 1903 m^2 of free space): a tree of branching tunnels 1.2-3 m wide grown
+  from the bottom-left corner, a few chambers, dead ends and a few loops, with
+  rough walls.
+* :func:`generate_emporium` -- a shopping building like the paper's (60 m x 50 m,
+  about 1737 m^2 free): a grid of corridors between blocks of shops, each shop
+  with a door of at least 1 m, a few large halls with shelves.
+
+``scale`` multiplies both dimensions; the free area grows with ``scale**2``
+while tunnel, corridor and room sizes stay the same (more of them, not wider).
+Both return one region that a 0.3 m robot can traverse everywhere.
+"""
+
+import os
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+from scipy import ndimage
+
+from ..grid import FREE, OCCUPIED, Grid
+from . import raster
+
+Point = Tuple[float, float]
+RES = 0.1                 # generated grids use the paper's 0.1 m cells
+ROBOT_RADIUS_M = 0.15
+
+CAVE_SIZE_M = (65.0, 57.0)
+CAVE_FREE_M2 = 1900.0
+EMPORIUM_SIZE_M = (60.0, 50.0)
+EMPORIUM_FREE_M2 = 1700.0
+
+
+# ----------------------------------------------------------------------------- cave
+
+def generate_cave(seed: int, scale: float = 1.0) -> Tuple[Grid, Point]:
+    """A cave of about (65 x 57) * scale metres and 1900 * scale^2 m^2 of free space.
+
+    Tunnels are capsules (segments swept by a disc) of 1.2-3 m width grown as a
+    random tree from the bottom-left; each new segment keeps at least ~1.2 m of
+    rock to the tunnels it does not join.  Some nodes get chambers, and a few
+    short segments close loops between branches.  Wall roughness comes from a
+    smooth noise field added to the tunnel radius.
+
+    Returns:
+        (grid, start): a FREE/OCCUPIED grid at 0.1 m with origin (0, 0), and the
+        start (x, y) in metres near the bottom-left corner.
+    """
+    if not scale > 0:
+        raise ValueError(f"scale must be > 0, got {scale!r}")
+    rng = np.random.default_rng(seed)
+    width_m, height_m = CAVE_SIZE_M[0] * scale, CAVE_SIZE_M[1] * scale
+    target = CAVE_FREE_M2 * scale * scale
+    shape = (int(round(height_m / RES)), int(round(width_m / RES)))
+    free = np.zeros(shape, dtype=bool)
+    rough = _smooth_noise(rng, shape, sigma_cells=8.0) * 0.3   # +-0.3 m of wall roughness
+    margin = 1.5
+
+    start = (2.5, 2.5)
+    tunnels = _Tunnels(start, 1.6)
+    area = _carve_disc(free, start, 1.6, rough)
+    wall = 1.0               # metres of rock kept between tunnels that do not join
+    min_angle = np.radians(50.0)
+    degree = [0]
+    weights = _grow_weights(degree)
+    fails = 0
+    while area < target and fails < 2500:
+        fails += 1
+        # Prefer tips and lightly branched nodes so tunnels grow long and branch.
+        cum = np.cumsum(weights[:len(degree)])
+        k = int(np.searchsorted(cum, rng.random() * cum[-1], side="right"))
+        a = tunnels.nodes[k]
+        # Widths drift along a tunnel rather than jumping: 1.2-3 m overall.
+        radius = float(np.clip(min(tunnels.node_radius[k], 1.5) + rng.normal(0.0, 0.25), 0.55, 1.25))
+        length = float(rng.uniform(3.5, 8.0))
+        angle = float(rng.uniform(0.0, 2.0 * np.pi))
+        b = (a[0] + length * np.cos(angle), a[1] + length * np.sin(angle))
+        if not (margin + radius <= b[0] <= width_m - margin - radius
+                and margin + radius <= b[1] <= height_m - margin - radius):
+            continue
+        if not tunnels.clear(k, b, radius, wall, min_angle):
+            continue
+        fails = 0
+        b_radius = radius
+        if rng.random() < 0.12:
+            big = float(rng.uniform(2.0, 3.2))
+            if tunnels.disc_clear(k, b, big, wall):
+                b_radius = big
+        j = tunnels.add_node(b, b_radius)
+        tunnels.add_segment(k, j, radius)
+        degree[k] += 1
+        degree.append(1)
+        weights = _grow_weights(degree)
+        area += _carve_capsule(free, a, b, radius, rough)
+        if b_radius > radius:
+            area += _carve_chamber(free, rng, b, b_radius, rough)
+
+    # A few loops: join nodes of distant branches that lie close together.
+    n_loops = int(round(5 * scale * scale))
+    pts = np.asarray(tunnels.nodes)
+    made = 0
+    for i in rng.permutation(len(pts)):
+        if made >= n_loops:
+            break
+        d = np.hypot(pts[:, 0] - pts[i, 0], pts[:, 1] - pts[i, 1])
+        for j in np.argsort(d):
+            if j == i or not 4.0 <= d[j] <= 10.0:
+                continue
+            if _tree_hops(tunnels, int(i), int(j)) < 8:
+                continue  # joining close relatives makes a blob, not a loop
+            radius = float(rng.uniform(0.6, 1.0))
+            if tunnels.clear(int(i), tunnels.nodes[j], radius, wall, min_angle, j=int(j)):
+                tunnels.add_segment(int(i), int(j), radius)
+                _carve_capsule(free, tunnels.nodes[i], tunnels.nodes[j], radius, rough)
+                made += 1
+                break
+
+    # Saturated before the target: widen every tunnel a cell at a time (thin rock
+    # between tunnels is >= 1.0 m, so a few cells never merge them).
+    inner = np.zeros_like(free)
+    m = int(margin / RES)
+    inner[m:-m, m:-m] = True
+    while free.sum() * RES * RES < 0.98 * target:
+        free = ndimage.binary_dilation(free, structure=raster.EIGHT) & inner
+    free = _keep_reachable(free, start)
+    return _to_grid(free), _start_near(free, start)
+
+
+def _grow_weights(degree: List[int]) -> np.ndarray:
+    """Growth preference of each node: tips and lightly branched nodes first."""
+    deg = np.asarray(degree)
+    return np.where(deg <= 1, 3.0, np.where(deg == 2, 1.0, 0.1))
+
+
+def _smooth_noise(rng: np.random.Generator, shape: Tuple[int, int], sigma_cells: float) -> np.ndarray:
+    """Gaussian-filtered white noise scaled to [-1, 1]."""
+    field = ndimage.gaussian_filter(rng.standard_normal(shape), sigma_cells, mode="wrap")
+    peak = np.abs(field).max()
+    return field / peak if peak > 0 else field
+
+
+def _window(shape: Tuple[int, int], lo: Point, hi: Point) -> Tuple[slice, slice, np.ndarray, np.ndarray]:
+    """Row/col slices covering the metre box [lo, hi] and the cell centres inside it."""
+    c0 = max(0, int(np.floor(lo[0] / RES)))
+    c1 = min(shape[1], int(np.ceil(hi[0] / RES)) + 1)
+    r0 = max(0, int(np.floor(lo[1] / RES)))
+    r1 = min(shape[0], int(np.ceil(hi[1] / RES)) + 1)
+    ys, xs = np.mgrid[r0:r1, c0:c1]
+    return slice(r0, r1), slice(c0, c1), (xs + 0.5) * RES, (ys + 0.5) * RES
+
+
+def _carve_capsule(free: np.ndarray, a: Point, b: Point, radius: float, rough: np.ndarray) -> float:
+    """Carve the capsule a-b of ``radius`` (m) into ``free``; returns the new free area (m^2)."""
+    pad = radius + 0.5
+    rs, cs, x, y = _window(free.shape, (min(a[0], b[0]) - pad, min(a[1], b[1]) - pad),
+                           (max(a[0], b[0]) + pad, max(a[1], b[1]) + pad))
+    d = _point_segment_distance(x, y, a, b)
+    new = (d <= radius + rough[rs, cs]) & ~free[rs, cs]
+    free[rs, cs] |= new
+    return float(new.sum()) * RES * RES
+
+
+def _carve_disc(free: np.ndarray, c: Point, radius: float, rough: np.ndarray) -> float:
+    return _carve_capsule(free, c, c, radius, rough)
+
+
+def _carve_chamber(free: np.ndarray, rng: np.random.Generator, c: Point, radius: float,
+                   rough: np.ndarray) -> float:
+    """An irregular chamber: a disc and two smaller overlapping discs; returns new area."""
+    area = _carve_disc(free, c, radius * 0.85, rough)
+    for _ in range(2):
+        ang = rng.uniform(0, 2 * np.pi)
+        off = radius * 0.35
+        area += _carve_disc(free, (c[0] + off * np.cos(ang), c[1] + off * np.sin(ang)),
+                            radius * 0.6, rough)
+    return area
+
+
+def _point_segment_distance(x: np.ndarray, y: np.ndarray, a: Point, b: Point) -> np.ndarray:
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    L2 = dx * dx + dy * dy
+    if L2 == 0:
+        return np.hypot(x - ax, y - ay)
+    t = np.clip(((x - ax) * dx + (y - ay) * dy) / L2, 0.0, 1.0)
+    return np.hypot(x - (ax + t * dx), y - (ay + t * dy))
+
+
+class _Tunnels:
+    """Tunnel skeleton: nodes (with disc radii) and segments (with radii), in metres.
+
+    Coordinates live in growing numpy buffers so the clearance tests stay vectorised.
+    """
+
+    def __init__(self, start: Point, radius: float) -> None:
+        self.nodes: List[Point] = []
+        self.node_radius: List[float] = []
+        self.neighbours: List[List[int]] = []
+        self._xy = np.zeros((64, 2))
+        self._nr = np.zeros(64)
+        self._seg = np.zeros((64, 2), dtype=np.int64)
+        self._sr = np.zeros(64)
+        self.n_seg = 0
+        self.add_node(start, radius)
+
+    def add_node(self, p: Point, radius: float) -> int:
+        n = len(self.nodes)
+        if n == len(self._nr):
+            self._xy = np.concatenate([self._xy, np.zeros_like(self._xy)])
+            self._nr = np.concatenate([self._nr, np.zeros_like(self._nr)])
+        self._xy[n] = p
+        self._nr[n] = radius
+        self.nodes.append((float(p[0]), float(p[1])))
+        self.node_radius.append(float(radius))
+        self.neighbours.append([])
+        return n
+
+    def add_segment(self, i: int, j: int, radius: float) -> None:
+        if self.n_seg == len(self._sr):
+            self._seg = np.concatenate([self._seg, np.zeros_like(self._seg)])
+            self._sr = np.concatenate([self._sr, np.zeros_like(self._sr)])
+        self._seg[self.n_seg] = (i, j)
+        self._sr[self.n_seg] = radius
+        self.n_seg += 1
+        self.neighbours[i].append(j)
+        self.neighbours[j].append(i)
+
+    def degree(self, i: int) -> int:
+        return len(self.neighbours[i])
+
+    def clear(self, i: int, b: Point, radius: float, wall: float, min_angle: float,
+              j: Optional[int] = None) -> bool:
+        """Can a tunnel of ``radius`` go from node ``i`` to point ``b`` (or node ``j``)
+        keeping ``wall`` metres of rock to every tunnel it does not join, and leaving
+        its end nodes at least ``min_angle`` away from their other tunnels?"""
+        a = self.nodes[i]
+        ends = [i] if j is None else [i, j]
+        for e in ends:
+            other = b if e == i else a
+            here = self.nodes[e]
+            ang = np.arctan2(other[1] - here[1], other[0] - here[0])
+            for o in self.neighbours[e]:
+                d = np.arctan2(self.nodes[o][1] - here[1], self.nodes[o][0] - here[0])
+                if abs((ang - d + np.pi) % (2 * np.pi) - np.pi) < min_angle:
+                    return False
+        length = float(np.hypot(b[0] - a[0], b[1] - a[1]))
+        t = np.linspace(0.0, 1.0, max(2, int(length / 0.3) + 1))
+        pts = np.stack([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])], axis=1)
+        keep = np.hypot(pts[:, 0] - a[0], pts[:, 1] - a[1]) > self.node_radius[i] + 0.2
+        if j is not None:
+            keep &= np.hypot(pts[:, 0] - b[0], pts[:, 1] - b[1]) > self.node_radius[j] + 0.2
+        pts = pts[keep]
+        if pts.size == 0:
+            return True
+        n = len(self.nodes)
+        xy, nr = self._xy[:n], self._nr[:n]
+        # Cheap bound first: only tunnels whose node lies near the new segment matter.
+        reach = radius + wall + 1.5 + 8.0   # 8 m bounds segment length and chamber radius
+        mid = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
+        near = np.hypot(xy[:, 0] - mid[0], xy[:, 1] - mid[1]) < reach + length / 2
+        near[ends] = False
+        idx = np.nonzero(near)[0]
+        if idx.size:
+            dn = np.hypot(pts[:, None, 0] - xy[None, idx, 0], pts[:, None, 1] - xy[None, idx, 1])
+            if np.any(dn < radius + nr[None, idx] + wall):
+                return False
+        if self.n_seg == 0:
+            return True
+        seg = self._seg[:self.n_seg]
+        smask = (near[seg[:, 0]] | near[seg[:, 1]])
+        for e in ends:
+            smask &= (seg[:, 0] != e) & (seg[:, 1] != e)
+        if not smask.any():
+            return True
+        d = _points_segments_distance(pts, xy[seg[smask, 0]], xy[seg[smask, 1]])
+        return not np.any(d < radius + self._sr[:self.n_seg][smask][None, :] + wall)
+
+    def disc_clear(self, parent: int, c: Point, radius: float, wall: float) -> bool:
+        """Can node ``c`` (child of ``parent``) be a chamber of ``radius``?"""
+        n = len(self.nodes)
+        xy, nr = self._xy[:n], self._nr[:n]
+        mask = np.ones(n, dtype=bool)
+        mask[parent] = False
+        dn = np.hypot(c[0] - xy[mask, 0], c[1] - xy[mask, 1])
+        if np.any(dn < radius + nr[mask] + wall):
+            return False
+        if self.n_seg == 0:
+            return True
+        seg = self._seg[:self.n_seg]
+        smask = (seg[:, 0] != parent) & (seg[:, 1] != parent)
+        if not smask.any():
+            return True
+        d = _points_segments_distance(np.array([c]), xy[seg[smask, 0]], xy[seg[smask, 1]])
+        return not np.any(d < radius + self._sr[:self.n_seg][smask][None, :] + wall)
+
+
+def _points_segments_distance(pts: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Distances, shape (k, m), from points (k, 2) to segments A[m]-B[m]."""
+    d = B - A
+    L2 = np.maximum((d * d).sum(axis=1), 1e-12)
+    rel = pts[:, None, :] - A[None, :, :]
+    t = np.clip((rel * d[None]).sum(axis=2) / L2[None], 0.0, 1.0)
+    closest = A[None] + t[..., None] * d[None]
+    return np.hypot(pts[:, None, 0] - closest[..., 0], pts[:, None, 1] - closest[..., 1])
+
+
+def _tree_hops(tunnels: "_Tunnels", i: int, j: int) -> int:
+    """Number of segments between nodes i and j along the tunnels (10**6 if not linked)."""
+    frontier, seen, hops = [i], {i}, 0
+    while frontier:
+        if j in seen:
+            return hops
+        hops += 1
+        nxt = []
+        for u in frontier:
+            for v in tunnels.neighbours[u]:
+                if v not in seen:
+                    seen.add(v)
+                    nxt.append(v)
+        frontier = nxt
+    return 10 ** 6
+
+
+def _keep_reachable(free: np.ndarray, start: Point) -> np.ndarray:
+    """The free space a 0.3 m robot reaches from ``start``; everything else becomes rock."""
+    cell = (int(start[1] / RES), int(start[0] / RES))
+    reach = raster.reachable_free(free, RES, ROBOT_RADIUS_M, cell)
+    if not reach.any():
+        raise RuntimeError("generator produced no traversable start")
+    return reach
+
+
+def _to_grid(free: np.ndarray) -> Grid:
+    return Grid(np.where(free, FREE, OCCUPIED).astype(np.int8), RES, (0.0, 0.0))
+
+
+def _start_near(free: np.ndarray, point: Point) -> Point:
+    """Centre of the free cell with >= 0.2 m clearance nearest to ``point``."""
+    clear = raster.clearance_m(free, RES) >= ROBOT_RADIUS_M + 0.05
+    cell = raster.nearest_true(clear, (int(point[1] / RES), int(point[0] / RES)))
+    assert cell is not None
+    return ((cell[1] + 0.5) * RES, (cell[0] + 0.5) * RES)
+
+
+# ----------------------------------------------------------------------------- emporium
+
+def generate_emporium(seed: int, scale: float = 1.0) -> Tuple[Grid, Point]:
+    """An emporium of about (60 x 50) * scale metres and 1700 * scale^2 m^2 free.
+
+    Corridors (2.4-3.2 m wide) cut the building into blocks; blocks are split
+    into shops (about 4-8 m a side) with 0.2 m walls, each with a door of
+    1.0-1.6 m onto a corridor and sometimes one into its neighbour; a few blocks
+    are halls with rows of shelves.  Service areas (solid) close up shops,
+    chosen at random while the building stays connected, until the free area
+    is near the target.
+
+    Returns:
+        (grid, start): FREE/OCCUPIED grid at 0.1 m with origin (0, 0), and the
+        start (x, y) in metres near the bottom-left corner.
+    """
+    if not scale > 0:
+        raise ValueError(f"scale must be > 0, got {scale!r}")
+    rng = np.random.default_rng(seed)
+    W = int(round(EMPORIUM_SIZE_M[0] * scale / RES))
+    H = int(round(EMPORIUM_SIZE_M[1] * scale / RES))
+    target = EMPORIUM_FREE_M2 * scale * scale
+    wall = 2                 # cells (0.2 m) between rooms
+    outer = 4                # cells (0.4 m) outer wall
+    occ = np.ones((H, W), dtype=bool)
+
+    xs = _cuts(rng, outer, W - outer, block=(120, 200), corridor=(24, 32))
+    ys = _cuts(rng, outer, H - outer, block=(110, 180), corridor=(24, 32))
+    # Corridors: the gaps between consecutive blocks.
+    for (x0, x1) in xs[1]:
+        occ[outer:H - outer, x0:x1] = False
+    for (y0, y1) in ys[1]:
+        occ[y0:y1, outer:W - outer] = False
+    rooms: List[Tuple[int, int, int, int]] = []   # (r0, r1, c0, c1) interior, half-open
+    halls = set(rng.choice(len(xs[0]) * len(ys[0]), size=min(3, len(xs[0]) * len(ys[0])),
+                           replace=False).tolist())
+    b = 0
+    for (by0, by1) in ys[0]:
+        for (bx0, bx1) in xs[0]:
+            if b in halls:
+                rooms.append(_hall(occ, rng, by0, by1, bx0, bx1, wall))
+            else:
+                rooms.extend(_shops(occ, rng, by0, by1, bx0, bx1, wall))
+            b += 1
+    # Every room gets a door onto the nearest corridor side, some a door to a neighbour.
+    for room in rooms:
+        _door_to_corridor(occ, rng, room, wall)
+    for room in rooms:
+        if rng.random() < 0.35:
+            _door_to_neighbour(occ, rng, room, wall)
+    occ[:outer, :] = occ[-outer:, :] = True
+    occ[:, :outer] = occ[:, -outer:] = True
+
+    free = ~occ
+    start = (outer * RES + 1.5, outer * RES + 1.5)
+    free = _keep_reachable(free, _start_near(free, (0.0, 0.0)))
+    start = _start_near(free, (0.0, 0.0))
+    # Close shops (service areas) until near the target area, never the start's room.
+    order = rng.permutation(len(rooms))
+    area = free.sum() * RES * RES
+    for k in order:
+        if area <= target:
+            break
+        r0, r1, c0, c1 = rooms[k]
+        sr, sc = int(start[1] / RES), int(start[0] / RES)
+        if r0 - wall <= sr < r1 + wall and c0 - wall <= sc < c1 + wall:
+            continue
+        trial = free.copy()
+        trial[r0 - wall:r1 + wall, c0 - wall:c1 + wall] = False
+        trial = raster.reachable_free(trial, RES, ROBOT_RADIUS_M, (sr, sc))
+        # Keep the closure only if it removes no more than the room itself.
+        lost = free.sum() - trial.sum()
+        room_cells = (r1 - r0 + 2 * wall) * (c1 - c0 + 2 * wall)
+        if lost <= room_cells * 1.05 and area - lost * RES * RES >= target * 0.93:
+            free = trial
+            area = free.sum() * RES * RES
+    return _to_grid(free), start
+
+
+def _cuts(rng: np.random.Generator, lo: int, hi: int, block: Tuple[int, int],
+          corridor: Tuple[int, int]) -> Tuple[List[Tuple[int, int]], List[Tuple[int, int]]]:
+    """Split [lo, hi) cells into alternating blocks and corridors, starting and ending
+    with a block: returns (blocks, corridors) as half-open cell ranges."""
+    blocks: List[Tuple[int, int]] = []
+    corridors: List[Tuple[int, int]] = []
+    pos = lo
+    while True:
+        size = int(rng.integers(block[0], block[1] + 1))
+        if hi - pos - size < corridor[1] + block[0]:
+            blocks.append((pos, hi))
+            break
+        blocks.append((pos, pos + size))
+        cw = int(rng.integers(corridor[0], corridor[1] + 1))
+        corridors.append((pos + size, pos + size + cw))
+        pos += size + cw
+    return blocks, corridors
+
+
+def _split(rng: np.random.Generator, lo: int, hi: int, size: Tuple[int, int], wall: int) -> List[Tuple[int, int]]:
+    """Split [lo, hi) into rooms of ``size`` cells separated by ``wall`` cells."""
+    out: List[Tuple[int, int]] = []
+    pos = lo
+    while True:
+        s = int(rng.integers(size[0], size[1] + 1))
+        if hi - pos - s < size[0] + wall:
+            out.append((pos, hi))
+            return out
+        out.append((pos, pos + s))
+        pos += s + wall
+
+
+def _shops(occ: np.ndarray, rng: np.random.Generator, r0: int, r1: int, c0: int, c1: int,
+           wall: int) -> List[Tuple[int, int, int, int]]:
+    """Carve a block into shops; returns their interiors."""
+    rooms = []
+    for (y0, y1) in _split(rng, r0 + wall, r1 - wall, (40, 80), wall):
+        for (x0, x1) in _split(rng, c0 + wall, c1 - wall, (40, 80), wall):
+            occ[y0:y1, x0:x1] = False
+            rooms.append((y0, y1, x0, x1))
+    return rooms
+
+
+def _hall(occ: np.ndarray, rng: np.random.Generator, r0: int, r1: int, c0: int, c1: int,
+          wall: int) -> Tuple[int, int, int, int]:
+    """A large hall with rows of shelves (0.6 m deep, aisles >= 1.6 m)."""
+    y0, y1, x0, x1 = r0 + wall, r1 - wall, c0 + wall, c1 - wall
+    occ[y0:y1, x0:x1] = False
+    horizontal = rng.random() < 0.5
+    span0, span1 = (y0, y1) if horizontal else (x0, x1)
+    other0, other1 = (x0, x1) if horizontal else (y0, y1)
+    pos = span0 + 20
+    while pos + 6 + 20 <= span1:
+        a, b = other0 + 20, other1 - 20
+        if b > a:
+            if horizontal:
+                occ[pos:pos + 6, a:b] = True
+            else:
+                occ[a:b, pos:pos + 6] = True
+        pos += 6 + int(rng.integers(16, 26))
+    return (y0, y1, x0, x1)
+
+
+def _door_to_corridor(occ: np.ndarray, rng: np.random.Generator,
+                      room: Tuple[int, int, int, int], wall: int) -> None:
+    """Open a 1.0-1.6 m door in a wall of ``room`` that has free space right behind it."""
+    r0, r1, c0, c1 = room
+    width = int(rng.integers(10, 17))
+    sides = list(rng.permutation(4))
+    for side in sides:
+        if _try_door(occ, rng, room, int(side), width, wall, depth=wall + 1):
+            return
+
+
+def _door_to_neighbour(occ: np.ndarray, rng: np.random.Generator,
+                       room: Tuple[int, int, int, int], wall: int) -> None:
+    _door_to_corridor(occ, rng, room, wall)
+
+
+def _try_door(occ: np.ndarray, rng: np.random.Generator, room: Tuple[int, int, int, int],
+              side: int, width: int, wall: int, depth: int) -> bool:
+    """Cut a door of ``width`` cells through ``wall`` cells on ``side`` (0 bottom, 1 top,
+    2 left, 3 right) where the cells behind the wall are free along the whole door."""
+    r0, r1, c0, c1 = room
+    H, Wd = occ.shape
+    along = (c0, c1) if side in (0, 1) else (r0, r1)
+    if along[1] - along[0] < width + 4:
+        return False
+    for _ in range(6):
+        p = int(rng.integers(along[0] + 2, along[1] - width - 1))
+        if side == 0:
+            behind = (slice(r0 - wall - 2, r0 - wall), slice(p, p + width))
+            cut = (slice(r0 - wall, r0), slice(p, p + width))
+        elif side == 1:
+            behind = (slice(r1 + wall, r1 + wall + 2), slice(p, p + width))
+            cut = (slice(r1, r1 + wall), slice(p, p + width))
+        elif side == 2:
+            behind = (slice(p, p + width), slice(c0 - wall - 2, c0 - wall))
+            cut = (slice(p, p + width), slice(c0 - wall, c0))
+        else:
+            behind = (slice(p, p + width), slice(c1 + wall, c1 + wall + 2))
+            cut = (slice(p, p + width), slice(c1, c1 + wall))
+        rs, cs = behind
+        if rs.start < 0 or cs.start < 0 or rs.stop > H or cs.stop > Wd:
+            return False
+        region = occ[behind]
+        if region.size and not region.any():
+            occ[cut] = False
+            return True
+    return False
+
+
+# ----------------------------------------------------------------------------- Stage output
+
+def write_stage_world(path_world: str, grid: Grid, starts: Sequence[Point], name: str,
+                      sensor_range_m: float = 10.0, comment: Optional[str] = None,
+                      robot_radius_m: float = ROBOT_RADIUS_M) -> str:
+    """Write ``grid`` as ``<stem>.png`` beside ``path_world`` and a Stage worldfile.
+
+    The worldfile has a window, the floorplan model (bitmap, size, pose centred on
+    the grid), ``define flykites_robot position`` with a 360 degree ranger of
+    ``sensor_range_m`` and one robot per start named robot_1, robot_2, ...
+    ``comment`` lines go at the top (e.g. the generator and its seed).
+    Returns the path of the bitmap.
+    """
+    from PIL import Image
+
+    stem = os.path.splitext(os.path.basename(path_world))[0]
+    folder = os.path.dirname(os.path.abspath(path_world))
+    os.makedirs(folder, exist_ok=True)
+    png_name = stem + ".png"
+    png_path = os.path.join(folder, png_name)
+    # Image rows run top-down; grid rows bottom-up. Free = white, obstacle = black.
+    pixels = np.where(grid.data[::-1] == FREE, 255, 0).astype(np.uint8)
+    Image.fromarray(pixels, mode="L").save(png_path, optimize=True)
+
+    size_x, size_y = grid.width * grid.resolution, grid.height * grid.resolution
+    cx, cy = grid.origin[0] + size_x / 2.0, grid.origin[1] + size_y / 2.0
+    side = 2.0 * robot_radius_m
+    lines: List[str] = []
+    for text in (comment or "").splitlines():
+        lines.append(f"# {text}".rstrip())
+    lines += [
+        f"# FlyKites world '{name}': {grid.width}x{grid.height} cells of {grid.resolution:g} m, "
+        f"bitmap {png_name} (white = free).",
+        "",
+        "resolution 0.02",
+        "interval_sim 100",
+        "",
+        "window",
+        "(",
+        "  size [ 800 700 ]",
+        f"  center [ {cx!r} {cy!r} ]",
+        "  rotate [ 0 0 ]",
+        f"  scale {max(4.0, 700.0 / max(size_x, size_y)):.1f}",
+        "  show_data 1",
+        ")",
+        "",
+        "define flykites_map model",
+        "(",
+        '  color "gray30"',
+        "  boundary 0",
+        "  gui_nose 0",
+        "  gui_grid 0",
+        "  gui_move 0",
+        "  gui_outline 0",
+        "  gripper_return 0",
+        "  fiducial_return 0",
+        "  ranger_return 1",
+        "  obstacle_return 1",
+        ")",
+        "",
+        "flykites_map",
+        "(",
+        f'  name "{name}"',
+        f'  bitmap "{png_name}"',
+        f"  size [ {size_x!r} {size_y!r} 1.0 ]",
+        f"  pose [ {cx!r} {cy!r} 0.0 0.0 ]",
+        ")",
+        "",
+        "define flykites_ranger ranger",
+        "(",
+        f"  sensor ( range [ 0.0 {float(sensor_range_m)!r} ] fov 360 samples 360 )",
+        '  color "blue"',
+        "  size [ 0.05 0.05 0.05 ]",
+        ")",
+        "",
+        "define flykites_robot position",
+        "(",
+        f"  size [ {side!r} {side!r} 0.25 ]",
+        '  drive "diff"',
+        "  localization \"gps\"",
+        "  flykites_ranger ( pose [ 0.0 0.0 0.0 0.0 ] )",
+        ")",
+        "",
+    ]
+    for i, (x, y) in enumerate(starts, start=1):
+        lines.append(f'flykites_robot ( name "robot_{i}" pose [ {float(x)!r} {float(y)!r} 0.0 0.0 ] '
+                     f'color "red" )')
+    with open(path_world, "w", encoding="utf-8") as handle:
+        handle.write("\n".join(lines) + "\n")
+    return png_path
+
+
+def generate_world_file(kind: str, seed: int, path_world: str, scale: float = 1.0,
+                        robots: int = 8) -> str:
+    """Generate a cave or emporium and write it as a Stage world with ``robots`` starts."""
+    from .model import World
+
+    if kind == "cave":
+        grid, start = generate_cave(seed, scale)
+    elif kind == "emporium":
+        grid, start = generate_emporium(seed, scale)
+    else:
+        raise ValueError(f"unknown world kind {kind!r}")
+    name = os.path.splitext(os.path.basename(path_world))[0]
+    world = World(name=name, truth=grid, starts=[start], operator_start=start, source=path_world)
+    starts = world.start_positions(robots)
+    free_m2 = float(grid.free.sum()) * grid.resolution ** 2
+    comment = (f"Generated by flykites.world.generate: generate_{kind}(seed={seed}, scale={scale:g}).\n"
+               f"Regenerate: flykites world generate {kind} --seed {seed} --scale {scale:g} "
+               f"--out {os.path.basename(path_world)}\n"
+               f"Free area {free_m2:.0f} m^2; {robots} robots at the bottom-left.")
+    write_stage_world(path_world, grid, starts, name, comment=comment)
+    return path_world

@@ -1,0 +1,3 @@
+# One (name, time) pair, e.g. t^i_h: the last time robot `name` reached the operator.
+string name
+float64 time_s
