@@ -1,6 +1,6 @@
 """Timings of navigation and frontier detection on the cave map (run by hand).
 
-    .venv/bin/python bench/bench_nav.py [--repeat N]
+    .venv/bin/python bench/bench_nav.py [--repeat N] [--stride S]
 
 Loads ``../shared/maps/cave_fingers.png`` (free iff grey >= 250, 0.1 m/pixel,
 flipped so the image bottom is row 0) and times, on the fully known map and on
@@ -84,13 +84,14 @@ def timed(fn: Callable[[], object], repeat: int) -> Tuple[str, object]:
             result)
 
 
-def bench(name: str, data: np.ndarray, repeat: int, rng: np.random.Generator) -> None:
-    print(f"--- {name} (times: min / median / max of the runs)\n    : {data.shape[0]}x{data.shape[1]} cells, "
+def bench(name: str, data: np.ndarray, repeat: int, rng: np.random.Generator,
+          stride: int = 3) -> None:
+    print(f"--- {name} (times: min / median / max of the runs)\n    map : {data.shape[0]}x{data.shape[1]} cells, "
           f"{int((data == 0).sum())} free, {int((data == -1).sum())} unknown")
     ms, _ = timed(lambda: traversable(data, RADIUS_M / RES), repeat)
     print(f"traversable (r = 1.5 cells): {ms}")
-    ms, nav = timed(lambda: NavGraph(data, RES, ORIGIN, RADIUS_M, stride=3), repeat)
-    print(f"NavGraph build (stride 3): {ms}  "
+    ms, nav = timed(lambda: NavGraph(data, RES, ORIGIN, RADIUS_M, stride=stride), repeat)
+    print(f"NavGraph build (stride {stride}): {ms}  "
           f"[{nav.n_nodes} nodes, {nav.graph.nnz} arcs]")
     pts = nav.node_points[rng.choice(nav.n_nodes, size=64, replace=False)]
     # single-source field on a fresh graph each time (the cache would make it free)
@@ -130,16 +131,17 @@ def bench(name: str, data: np.ndarray, repeat: int, rng: np.random.Generator) ->
 def main(argv: List[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=20)
+    parser.add_argument("--stride", type=int, default=3, help="lattice spacing in cells")
     args = parser.parse_args(argv)
     if not MAP.exists():
         print(f"skipped: {MAP} not found")
         return 0
     truth = load_cave(MAP)
-    bench("cave, fully known", truth, args.repeat, np.random.default_rng(0))
+    bench("cave, fully known", truth, args.repeat, np.random.default_rng(0), args.stride)
     half, _ = half_known(truth)
-    bench("cave, half known", half, args.repeat, np.random.default_rng(0))
+    bench("cave, half known", half, args.repeat, np.random.default_rng(0), args.stride)
     bench("cave, half known with 300 shadows", with_shadows(half, 300, seed=1), args.repeat,
-          np.random.default_rng(0))
+          np.random.default_rng(0), args.stride)
     return 0
 
 

@@ -107,7 +107,8 @@ def _split_bins(labels: np.ndarray, rows: np.ndarray, cols: np.ndarray, n_labels
 
 def find_frontiers(map_data: np.ndarray, nav: NavGraph, resolution: float, origin: Point,
                    min_cells: int = 4, cluster_m: float = 3.0, gain_radius_m: float = 3.0,
-                   goal_radius_m: float = 1.5, goal_candidates: int = 4) -> List[Frontier]:
+                   goal_radius_m: float = 1.5, goal_candidates: int = 4,
+                   goal_samples: int = 8) -> List[Frontier]:
     """Frontier pieces of ``map_data`` with goals on ``nav`` (built from the same map).
 
     Args:
@@ -119,14 +120,16 @@ def find_frontiers(map_data: np.ndarray, nav: NavGraph, resolution: float, origi
             into pieces of about this size.
         gain_radius_m: half-side (m) of the square in which unknown cells are counted.
         goal_radius_m: a goal node is at most this far from some cell of its piece.
-        goal_candidates: nearest nodes examined per frontier cell (KD-tree query).
+        goal_candidates: nearest nodes examined per sampled cell (KD-tree query).
+        goal_samples: cells per piece whose nearest nodes are examined (evenly
+            spread over the piece; all cells of small pieces).
 
     Returns:
         Frontiers sorted by the (row, col) of their first cell, ids 0..; pieces
         with no reachable goal node are dropped.  The goal is the node nearest
         the piece's centroid among the candidate nodes (the ``goal_candidates``
-        nearest nodes of each cell within ``goal_radius_m``) that see a cell of
-        the piece along a straight line of known free cells.
+        nearest nodes within ``goal_radius_m`` of each sampled cell) that see
+        that cell along a straight line of known free cells.
     """
     data = np.asarray(map_data)
     fc = frontier_cells(data)
@@ -154,11 +157,19 @@ def find_frontiers(map_data: np.ndarray, nav: NavGraph, resolution: float, origi
     cx = np.bincount(piece, weights=xs, minlength=n_pieces) / counts
     cy = np.bincount(piece, weights=ys, minlength=n_pieces) / counts
 
-    # goal candidates: the nearest nodes of every cell, in line of sight over known free cells
+    # goal candidates: the nearest nodes of up to ``goal_samples`` cells spread over each
+    # piece (cells are row-major within a piece), in line of sight over known free cells
+    by_piece = np.argsort(piece, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(counts)])
+    step = np.maximum(1, -(-counts // max(1, int(goal_samples))))
+    rank = np.empty(rows.size, dtype=np.int64)
+    rank[by_piece] = np.arange(rows.size) - bounds[piece[by_piece]]
+    sample = np.flatnonzero(rank % step[piece] == 0)
     k = max(1, int(goal_candidates))
-    _, idx = nav.tree.query(np.stack([xs, ys], axis=1), k=k, distance_upper_bound=goal_radius_m)
-    idx = np.asarray(idx).reshape(rows.size, k)
-    cell_of_pair = np.repeat(np.arange(rows.size), k)
+    _, idx = nav.tree.query(np.stack([xs[sample], ys[sample]], axis=1), k=k,
+                            distance_upper_bound=goal_radius_m)
+    idx = np.asarray(idx).reshape(sample.size, k)
+    cell_of_pair = np.repeat(sample, k)
     node_of_pair = idx.ravel()
     found = node_of_pair < nav.n_nodes
     cell_of_pair, node_of_pair = cell_of_pair[found], node_of_pair[found]
@@ -185,8 +196,6 @@ def find_frontiers(map_data: np.ndarray, nav: NavGraph, resolution: float, origi
     flat = rows.astype(np.int64) * data.shape[1] + cols
     first_cell = np.full(n_pieces, np.iinfo(np.int64).max)
     np.minimum.at(first_cell, piece, flat)
-    by_piece = np.argsort(piece, kind="stable")  # cells stay row-major within a piece
-    bounds = np.concatenate([[0], np.cumsum(counts)])
     cells_rc = np.stack([rows, cols], axis=1).astype(np.int64)
     out: List[Frontier] = []
     for p in np.argsort(first_cell, kind="stable"):

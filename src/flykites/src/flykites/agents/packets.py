@@ -108,6 +108,7 @@ class DataExchange:
     operator: Optional[OperatorState] = None
     relays: Tuple[RelayAssignment, ...] = ()
     meeting_with: str = ""             # the partner this exchange is a planned meeting with ("" = spontaneous)
+    heard_s: float = -1.0              # stamp of the newest data the sender holds from the receiver
 
 
 @dataclass(frozen=True)

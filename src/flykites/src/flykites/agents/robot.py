@@ -92,6 +92,11 @@ class FlyKitesRobot:
         self.mode = "spread"
         self.handshake: Optional[Handshake] = None
         self.last_contact: Dict[str, float] = {}
+        self.sent_version: Dict[str, int] = {}
+        self.heard: Dict[str, float] = {}          # newest data stamp received from each agent
+        self.partner_heard: Dict[str, float] = {}  # newest of our stamps each agent says it holds
+        self.prev_neighbours: frozenset = frozenset()
+        self.together: Dict[str, bool] = {}   # still in range since our last meeting (not yet parted, IV)
         self.misses: Dict[str, int] = {}
         self.heading_to_event = False
         self.next_check_s = 0.0
@@ -125,19 +130,25 @@ class FlyKitesRobot:
     def my_state(self) -> RobotState:
         return RobotState(self.name, self.here, self.now, self.mode, tuple(self.plan), self.pred, self.succ)
 
-    def data_packet(self, meeting_with: str = "") -> DataExchange:
+    def data_packet(self, meeting_with: str = "", to: str = "") -> DataExchange:
         states = dict(self.states)
         states[self.name] = self.my_state()
-        return DataExchange(sender=self.name, stamp_s=self.now, map=self.knowledge.data.copy(),
+        # The map is sent only when it changed since the receiver last got it.
+        version = self.knowledge.version
+        send_map = self.sent_version.get(to) != version
+        if to:
+            self.sent_version[to] = version
+        return DataExchange(sender=self.name, stamp_s=self.now,
+                            map=self.knowledge.data.copy() if send_map else None,
                             states=tuple(states[k] for k in sorted(states)),
                             returns=as_pairs(self.returns), planned_returns=as_pairs(self.planned_returns),
                             tasks=tuple(self.tasks[k] for k in sorted(self.tasks)),
                             operator=self.operator,
                             relays=tuple(self.relays[k] for k in sorted(self.relays)),
-                            meeting_with=meeting_with)
+                            meeting_with=meeting_with, heard_s=self.heard.get(to, -1.0))
 
     def _send_data(self, to: str, actions: List, meeting_with: str = "") -> None:
-        actions.append(Send(Packet(self.name, to, self.data_packet(meeting_with))))
+        actions.append(Send(Packet(self.name, to, self.data_packet(meeting_with, to))))
         self.last_contact[to] = self.now
 
     def _absorb(self, data: DataExchange) -> None:
@@ -180,6 +191,8 @@ class FlyKitesRobot:
         if isinstance(body, DataExchange):
             self._absorb(body)
             self.last_contact[src] = self.now
+            self.heard[src] = max(self.heard.get(src, -1.0), body.stamp_s)
+            self.partner_heard[src] = max(self.partner_heard.get(src, -1.0), body.heard_s)
             if src == OPERATOR:
                 self._returned(actions)
             hs = self.handshake
@@ -228,8 +241,9 @@ class FlyKitesRobot:
                 continue   # a planned meeting with it is due: that is not spontaneous
             if self.now - self.last_contact.get(other, -math.inf) >= SPONTANEOUS_COOLDOWN_S:
                 self._send_data(other, actions)
-                if self.name < other:
+                if self.name < other and other not in self.prev_neighbours:
                     self.log.add(self.now, "spontaneous_meeting", partner=other, point=self.here)
+        self.prev_neighbours = obs.neighbours
 
     # ---------------------------------------------------------------- events
     def _event_with(self, partner: str) -> Optional[PlanEvent]:
@@ -260,8 +274,13 @@ class FlyKitesRobot:
         ev = self.next_event()
         if ev is None:
             return
+        for other in list(self.together):
+            if other not in obs.neighbours:
+                del self.together[other]
         if ev.kind == "meet":
-            if ev.partner in obs.neighbours and self.now >= ev.time_s - EARLY_S and self._may_meet(ev):
+            # Early only once the pair has parted (step IV); else at the planned time.
+            start_s = ev.time_s if self.together.get(ev.partner) else ev.time_s - EARLY_S
+            if ev.partner in obs.neighbours and self.now >= start_s and self._may_meet(ev):
                 self._start_handshake(ev, actions)
             elif self.now > ev.time_s + self.config.meeting_wait_s:
                 self._missed(ev)
@@ -295,10 +314,13 @@ class FlyKitesRobot:
 
     def _continue_handshake(self, hs: Handshake, obs: Observation, actions: List) -> None:
         partner = hs.partner
-        if not hs.got_data:
-            if partner in obs.neighbours and self.now - hs.last_sent_s >= 2.0:
+        partner_has_ours = self.partner_heard.get(partner, -1.0) >= hs.started_s
+        if not (hs.got_data and partner_has_ours) and hs.agreement is None:
+            if partner in obs.neighbours and self.now - hs.last_sent_s >= 1.0:
                 self._send_data(partner, actions, meeting_with=partner)
                 hs.last_sent_s = self.now
+        if not hs.got_data:
+            pass
         elif hs.planner and hs.agreement is None:
             self._plan_with(hs, actions)
         elif hs.planner and not hs.acked:
@@ -356,6 +378,7 @@ class FlyKitesRobot:
         hs.last_sent_s = self.now
         actions.append(Send(Packet(self.name, hs.partner, agreement)))
         self.misses[hs.partner] = 0
+        self.together[hs.partner] = True
         self.log.add(self.now, "meeting", partner=hs.partner, point=self.here,
                      next_time_s=agreement.next_meeting.time_s, next_point=agreement.next_meeting.point)
 
@@ -364,7 +387,8 @@ class FlyKitesRobot:
         planner = agreement.planner
         self.plan = [e for e in self.plan if not (e.kind == "meet" and e.partner == planner)]
         if agreement.next_meeting.kind == "meet":
-            self.plan.append(agreement.next_meeting)
+            nm = agreement.next_meeting
+            self.plan.append(PlanEvent("meet", planner, nm.point, nm.time_s))
             self.goals = list(agreement.partner_goals)
         else:
             self.goals = []
@@ -372,6 +396,7 @@ class FlyKitesRobot:
         if agreement.return_event is not None:
             self.planned_returns[planner] = agreement.return_event.time_s
         self.misses[planner] = 0
+        self.together[planner] = True
         self.handshake = None
 
     def _plan_final_return(self) -> None:

@@ -127,7 +127,11 @@ def _solve(nav: NavGraph, frontiers: Sequence[Frontier], chosen: List[int], here
             if ev.kind == "return":
                 out.append(FixedEvent(node, now_s, max(ev.time_s, now_s) + 3600.0, EXCHANGE_S, "return"))
             else:
-                out.append(FixedEvent(node, ev.time_s, ev.time_s, EXCHANGE_S, f"{ev.kind}:{ev.partner}"))
+                # A confirmed meeting may be reached a little late (the partner
+                # waits up to meeting_wait_s); an overdue one is due right now.
+                t = max(ev.time_s, now_s)
+                out.append(FixedEvent(node, t, t + 0.5 * config.meeting_wait_s, EXCHANGE_S,
+                                      f"{ev.kind}:{ev.partner}"))
         return tuple(out)
 
     fixed_i = fixed(events_i)

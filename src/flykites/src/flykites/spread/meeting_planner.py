@@ -506,6 +506,8 @@ def _mutual_windows(inst: _Inst) -> Tuple[Dict[int, Tuple[float, float]], Dict[i
 
 _MEET_TIME_WEIGHT = 2        # cost per tick of a later meeting (travel costs 1 per tick)
 _ROUTING_SOLUTION_LIMIT = 200
+# deterministic first-solution strategies, tried in turn until one succeeds
+_FIRST_SOLUTIONS = ("PARALLEL_CHEAPEST_INSERTION", "PATH_CHEAPEST_ARC")
 
 
 def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict[int, Tuple[float, float]],
@@ -574,12 +576,17 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
         dwell = int(svc[manager.IndexToNode(fixed_idx[k])])
         slv.Add(tdim.CumulVar(fixed_idx[k + 1]) >= tdim.CumulVar(fixed_idx[k]) + dwell)
 
-    params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PARALLEL_CHEAPEST_INSERTION
-    params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT
-    params.solution_limit = _ROUTING_SOLUTION_LIMIT
-    params.time_limit.FromMilliseconds(max(1, int(time_cap_s * 1e3)))
-    sol = routing.SolveWithParameters(params)
+    sol = None
+    t_end = time.perf_counter() + time_cap_s
+    for strategy in _FIRST_SOLUTIONS:
+        params = pywrapcp.DefaultRoutingSearchParameters()
+        params.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, strategy)
+        params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT
+        params.solution_limit = _ROUTING_SOLUTION_LIMIT
+        params.time_limit.FromMilliseconds(max(1, int((t_end - time.perf_counter()) * 1e3)))
+        sol = routing.SolveWithParameters(params)
+        if sol is not None:
+            break
     if sol is None:
         return None
     out, idx = [], sol.Value(routing.NextVar(routing.Start(0)))
@@ -691,32 +698,29 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
     H = _horizon(inst, tk)
     windows = _mutual_windows(inst)
     cands = [c for c in inst.meet_nodes if c in windows[0]]
-    if not cands:
-        return None, "INFEASIBLE"
     lb, ub = max(tk.lo(inst.lb), 0), tk.hi(inst.deadline)
-    if lb > ub:
+    if not cands or lb > ub:
         return None, "INFEASIBLE"
     model = cp_model.CpModel()
     M = model.NewIntVar(lb, ub, "meet")
     y = {c: model.NewBoolVar(f"y{c}") for c in cands}
     model.AddExactlyOne(y.values())
-    visit: List[Dict[int, object]] = [{}, {}]   # frontier node -> literal, per robot
-    arcs_all: List[List[Tuple[int, int, object]]] = [[], []]
-    stops_all: List[List[Optional[_Stop]]] = [[], []]
+    visit: List[Dict[int, cp_model.IntVar]] = [{}, {}]     # frontier node -> visited literal
+    arcs_all: List[List[Tuple[int, int, cp_model.IntVar]]] = [[], []]
+    stops_all: List[List[_Stop]] = [[], []]
     travel_terms = []
     for r in (0, 1):
         fr = _useful_frontiers(inst, r, windows[r])
-        stops: List[Optional[_Stop]] = ([None] + [_Stop(FRONTIER, f, -1) for f in fr]
-                                        + [_Stop(FIXED, e.node, k) for k, e in enumerate(inst.fixed[r])]
-                                        + [_Stop(MEET, c, -1) for c in cands])
+        # model node 0 is the start and the end of the route
+        stops = ([_Stop(MEET, inst.start[r], -2)] + [_Stop(FRONTIER, f, -1) for f in fr]
+                 + [_Stop(FIXED, e.node, k) for k, e in enumerate(inst.fixed[r])]
+                 + [_Stop(MEET, c, -1) for c in cands])
         stops_all[r] = stops
         n = len(stops)
-        nodes = np.array([inst.start[r]] + [s.node for s in stops[1:]])
+        nodes = np.array([s.node for s in stops])
         dist = _duration_ticks(inst.d[np.ix_(nodes, nodes)], H + 1)
-        svc = [0] * n
-        lo, hi = [0] * n, [H] * n
-        s0 = tk.lo(inst.start_time[r])
-        lo[0] = hi[0] = s0
+        svc, lo, hi = [0] * n, [0] * n, [H] * n
+        lo[0] = hi[0] = tk.lo(inst.start_time[r])
         for u in range(1, n):
             s = stops[u]
             if s.kind == FIXED:
@@ -725,49 +729,51 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
                 lo[u], hi[u] = tk.window(ev.earliest_s, ev.latest_s)
             elif s.kind == MEET:
                 svc[u] = int(_duration_ticks(np.array(inst.meet_dwell), H).item())
-                lo[u], hi[u] = lb, ub
-            lo[u] = max(lo[u], s0 + int(dist[0, u]))
-            if lo[u] > hi[u]:
-                if s.kind == FIXED:
-                    return None, "INFEASIBLE"
+                w_lo, w_hi = tk.window(*windows[r][s.node])
+                lo[u], hi[u] = max(lb, w_lo), min(ub, w_hi)
+            lo[u] = max(lo[u], lo[0] + int(dist[0, u]))
+        events = [u for u in range(1, n) if stops[u].kind != FRONTIER]
+        for u in range(1, n):       # a frontier must leave time to reach a later event
+            if stops[u].kind == FRONTIER:
+                hi[u] = max([hi[v] - int(dist[u, v]) for v in events if lo[v] <= hi[v]] + [-1])
+        if any(lo[u] > hi[u] for u in events if stops[u].kind == FIXED):
+            return None, "INFEASIBLE"
         T = [model.NewIntVar(min(lo[u], hi[u]), hi[u], f"T{r}_{u}") for u in range(n)]
-        P = [model.NewIntVar(0, n, f"P{r}_{u}") for u in range(n)]
-        model.Add(P[0] == 0)
         arcs = []
         for u in range(n):
             su = stops[u]
             if u > 0 and su.kind != FIXED:              # optional node: a self-loop skips it
                 skip = model.NewBoolVar(f"skip{r}_{u}")
                 arcs.append((u, u, skip))
+                if lo[u] > hi[u]:
+                    model.Add(skip == 1)
                 if su.kind == MEET:
-                    model.Add(skip == 0).OnlyEnforceIf(y[su.node])
-                    model.Add(skip == 1).OnlyEnforceIf(y[su.node].Not())
+                    model.Add(skip == y[su.node].Not())
                     model.Add(T[u] == M).OnlyEnforceIf(y[su.node])
                 else:
                     visit[r][su.node] = skip.Not()
-                if lo[u] > hi[u]:
-                    model.Add(skip == 1)
             for v in range(n):
-                if v == u:
-                    continue
-                if v == 0:                             # back to the depot = end of the route
-                    if u > 0 and su.kind != FRONTIER:  # frontiers only before the last event
+                sv = stops[v]
+                if v == u or (u > 0 and su.kind == MEET and sv.kind == MEET and v > 0):
+                    continue                            # meeting copies exclude each other
+                if su.kind == FIXED and sv.kind == FIXED and sv.ref < su.ref:
+                    continue                            # confirmed events keep their order
+                if v == 0:                              # back to node 0 = end of the route
+                    if u > 0 and su.kind != FRONTIER:   # frontiers only before the last event
                         arcs.append((u, 0, model.NewBoolVar(f"x{r}_{u}_0")))
                     continue
                 dt = int(dist[u, v])
-                if dt > H or lo[u] + svc[u] + dt > hi[v]:
+                if dt > H or lo[u] + svc[u] + dt > hi[v] or lo[v] > hi[v]:
                     continue
                 lit = model.NewBoolVar(f"x{r}_{u}_{v}")
                 arcs.append((u, v, lit))
                 model.Add(T[v] >= T[u] + svc[u] + dt).OnlyEnforceIf(lit)
-                model.Add(P[v] == P[u] + 1).OnlyEnforceIf(lit)
                 travel_terms.append(dt * lit)
         model.AddCircuit(arcs)
         arcs_all[r] = arcs
         fixed_u = [u for u in range(1, n) if stops[u].kind == FIXED]
-        for a, b in zip(fixed_u[:-1], fixed_u[1:]):   # confirmed events keep their order
-            model.Add(T[b] >= T[a] + svc[a])
-            model.Add(P[b] >= P[a] + 1)
+        for a, b in zip(fixed_u[:-1], fixed_u[1:]):    # order by time (metric travel times)
+            model.Add(T[b] >= T[a] + svc[a] + int(dist[a, b]))
     for f in inst.frontiers:                           # each frontier to at most one robot
         lits = [visit[r][f] for r in (0, 1) if f in visit[r]]
         if len(lits) == 2:
@@ -780,8 +786,9 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
     solver = cp_model.CpSolver()
     solver.parameters.num_workers = workers
     solver.parameters.random_seed = 0
-    status_name = "UNKNOWN"
-    found = False
+    solver.parameters.linearization_level = 0    # propagation beats the LP on these small circuits
+    solver.parameters.cp_model_probing_level = 0
+    status_name, best_arcs = "UNKNOWN", None
     # lexicographic objective: reward, then meeting time, then travel
     for phase, (expr, maximise) in enumerate(((reward_expr, True), (M, False), (travel_expr, False))):
         left = t_end - time.perf_counter()
@@ -797,29 +804,26 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
             status_name = solver.StatusName(st)
         if st not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             break
-        found = True
         best_arcs = [[(u, v) for u, v, lit in arcs_all[r] if u != v and solver.BooleanValue(lit)]
                      for r in (0, 1)]
-        if maximise:
-            model.Add(expr >= int(math.floor(solver.ObjectiveValue() + 1e-6)))
-        else:
-            model.Add(expr <= int(math.floor(solver.ObjectiveValue() + 1e-6)))
+        if st != cp_model.OPTIMAL:
+            break
+        bound = int(round(solver.ObjectiveValue()))
+        model.Add(expr >= bound if maximise else expr <= bound)
         model.ClearHints()
         for r in (0, 1):
             for _, _, lit in arcs_all[r]:
                 model.AddHint(lit, solver.BooleanValue(lit))
-        if st != cp_model.OPTIMAL:
-            break
-    if not found:
+    if best_arcs is None:
         return None, status_name
     routes = []
     for r in (0, 1):
         nxt = dict(best_arcs[r])
-        seq, u = [], nxt.get(0, 0)
+        seq, u = [], nxt[0]
         while u != 0:
             seq.append(stops_all[r][u])
             u = nxt[u]
-        routes.append(seq)
+        routes.append(_fix_order(seq))
     return _assemble(inst, routes[0], routes[1], "mip", relaxed), status_name
 
 

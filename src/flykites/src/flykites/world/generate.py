@@ -340,7 +340,7 @@ def _start_near(free: np.ndarray, point: Point) -> Point:
     clear = raster.clearance_m(free, RES) >= ROBOT_RADIUS_M + 0.05
     cell = raster.nearest_true(clear, (int(point[1] / RES), int(point[0] / RES)))
     assert cell is not None
-    return ((cell[1] + 0.5) * RES, (cell[0] + 0.5) * RES)
+    return (round((cell[1] + 0.5) * RES, 6), round((cell[0] + 0.5) * RES, 6))
 
 
 # ----------------------------------------------------------------------------- emporium
@@ -348,12 +348,12 @@ def _start_near(free: np.ndarray, point: Point) -> Point:
 def generate_emporium(seed: int, scale: float = 1.0) -> Tuple[Grid, Point]:
     """An emporium of about (60 x 50) * scale metres and 1700 * scale^2 m^2 free.
 
-    Corridors (2.4-3.2 m wide) cut the building into blocks; blocks are split
-    into shops (about 4-8 m a side) with 0.2 m walls, each with a door of
-    1.0-1.6 m onto a corridor and sometimes one into its neighbour; a few blocks
-    are halls with rows of shelves.  Service areas (solid) close up shops,
-    chosen at random while the building stays connected, until the free area
-    is near the target.
+    Full-length corridors (2.4-3.2 m wide) cut the building into blocks two
+    shops deep, so every shop (3.5-6.5 m wide, 0.2 m walls, a display island in
+    the middle) opens onto a corridor through a door of 1.0-1.6 m; some shops
+    also have a door into a neighbour.  A few blocks are halls with rows of shelves.  Shops chosen at
+    random are then closed up (service areas, solid) while every remaining room
+    stays reachable, until the free area drops to the target.
 
     Returns:
         (grid, start): FREE/OCCUPIED grid at 0.1 m with origin (0, 0), and the
@@ -368,76 +368,113 @@ def generate_emporium(seed: int, scale: float = 1.0) -> Tuple[Grid, Point]:
     wall = 2                 # cells (0.2 m) between rooms
     outer = 4                # cells (0.4 m) outer wall
     occ = np.ones((H, W), dtype=bool)
+    room_id = np.full((H, W), -1, dtype=np.int64)   # -1: corridor or wall
 
-    xs = _cuts(rng, outer, W - outer, block=(120, 200), corridor=(24, 32))
-    ys = _cuts(rng, outer, H - outer, block=(110, 180), corridor=(24, 32))
-    # Corridors: the gaps between consecutive blocks.
-    for (x0, x1) in xs[1]:
+    xs_blocks, xs_corr = _cuts(rng, outer, W - outer, block=(120, 220), corridor=(24, 32))
+    ys_blocks, ys_corr = _cuts(rng, outer, H - outer, block=(90, 130), corridor=(24, 32))
+    for (x0, x1) in xs_corr:
         occ[outer:H - outer, x0:x1] = False
-    for (y0, y1) in ys[1]:
+    for (y0, y1) in ys_corr:
         occ[y0:y1, outer:W - outer] = False
-    rooms: List[Tuple[int, int, int, int]] = []   # (r0, r1, c0, c1) interior, half-open
-    halls = set(rng.choice(len(xs[0]) * len(ys[0]), size=min(3, len(xs[0]) * len(ys[0])),
-                           replace=False).tolist())
+    n_blocks = len(xs_blocks) * len(ys_blocks)
+    n_halls = max(1, int(round(2 * scale * scale)))
+    halls = set(rng.choice(n_blocks, size=min(n_halls, n_blocks), replace=False).tolist())
+    rooms: List[Tuple[int, int, int, int]] = []   # (r0, r1, c0, c1) interiors, half-open
+    is_hall: List[bool] = []
     b = 0
-    for (by0, by1) in ys[0]:
-        for (bx0, bx1) in xs[0]:
+    for (by0, by1) in ys_blocks:
+        for (bx0, bx1) in xs_blocks:
             if b in halls:
-                rooms.append(_hall(occ, rng, by0, by1, bx0, bx1, wall))
+                new_rooms = [_hall(occ, rng, by0, by1, bx0, bx1, wall)]
             else:
-                rooms.extend(_shops(occ, rng, by0, by1, bx0, bx1, wall))
+                new_rooms = _shops(occ, rng, by0, by1, bx0, bx1, wall)
+            for room in new_rooms:
+                r0, r1, c0, c1 = room
+                room_id[r0:r1, c0:c1] = len(rooms)
+                rooms.append(room)
+                is_hall.append(b in halls)
             b += 1
-    # Every room gets a door onto the nearest corridor side, some a door to a neighbour.
-    for room in rooms:
-        _door_to_corridor(occ, rng, room, wall)
-    for room in rooms:
-        if rng.random() < 0.35:
-            _door_to_neighbour(occ, rng, room, wall)
+    # Doors: every room onto a corridor (or, failing that, a neighbour), some a second one.
+    doors: List[Tuple[int, int, Tuple[slice, slice]]] = []   # (room, other or -1, cells)
+    for k, room in enumerate(rooms):
+        door = _try_door(occ, rng, room, wall, room_id, want_corridor=True)
+        if door is None:
+            door = _try_door(occ, rng, room, wall, room_id, want_corridor=False)
+        if door is not None:
+            doors.append((k, door[0], door[1]))
+        if rng.random() < (0.9 if is_hall[k] else 0.3):
+            door = _try_door(occ, rng, room, wall, room_id, want_corridor=bool(is_hall[k]))
+            if door is not None:
+                doors.append((k, door[0], door[1]))
     occ[:outer, :] = occ[-outer:, :] = True
     occ[:, :outer] = occ[:, -outer:] = True
 
-    free = ~occ
-    start = (outer * RES + 1.5, outer * RES + 1.5)
-    free = _keep_reachable(free, _start_near(free, (0.0, 0.0)))
-    start = _start_near(free, (0.0, 0.0))
-    # Close shops (service areas) until near the target area, never the start's room.
-    order = rng.permutation(len(rooms))
+    start = _start_near(~occ, (0.0, 0.0))
+    start_room = int(room_id[int(start[1] / RES), int(start[0] / RES)])
+    free = _keep_reachable(~occ, start)
     area = free.sum() * RES * RES
-    for k in order:
+    open_rooms = _rooms_reached(doors, set(range(len(rooms))))
+    for k in rng.permutation(len(rooms)):
         if area <= target:
             break
-        r0, r1, c0, c1 = rooms[k]
-        sr, sc = int(start[1] / RES), int(start[0] / RES)
-        if r0 - wall <= sr < r1 + wall and c0 - wall <= sc < c1 + wall:
+        k = int(k)
+        if is_hall[k] or k == start_room or not _rooms_connected(doors, open_rooms - {k}):
             continue
-        trial = free.copy()
-        trial[r0 - wall:r1 + wall, c0 - wall:c1 + wall] = False
-        trial = raster.reachable_free(trial, RES, ROBOT_RADIUS_M, (sr, sc))
-        # Keep the closure only if it removes no more than the room itself.
-        lost = free.sum() - trial.sum()
-        room_cells = (r1 - r0 + 2 * wall) * (c1 - c0 + 2 * wall)
-        if lost <= room_cells * 1.05 and area - lost * RES * RES >= target * 0.93:
-            free = trial
-            area = free.sum() * RES * RES
+        open_rooms.discard(k)
+        r0, r1, c0, c1 = rooms[k]
+        free[r0:r1, c0:c1] = False
+        for a, o, cells in doors:
+            if k in (a, o):
+                free[cells] = False
+        area = free.sum() * RES * RES
+    free = _keep_reachable(free, start)
     return _to_grid(free), start
+
+
+def _rooms_connected(doors: Sequence[Tuple[int, int, Tuple[slice, slice]]], rooms: set) -> bool:
+    """True if every room in ``rooms`` reaches the corridors (-1) through open rooms' doors."""
+    return rooms <= _rooms_reached(doors, rooms)
+
+
+def _rooms_reached(doors: Sequence[Tuple[int, int, Tuple[slice, slice]]], rooms: set) -> set:
+    """The rooms of ``rooms`` that reach the corridors (-1) through doors of rooms in ``rooms``."""
+    adj: dict = {}
+    for a, o, _ in doors:
+        if a in rooms and (o == -1 or o in rooms):
+            adj.setdefault(a, []).append(o)
+            adj.setdefault(o, []).append(a)
+    seen, stack = {-1}, [-1]
+    while stack:
+        u = stack.pop()
+        for v in adj.get(u, []):
+            if v not in seen:
+                seen.add(v)
+                stack.append(v)
+    return seen & rooms
 
 
 def _cuts(rng: np.random.Generator, lo: int, hi: int, block: Tuple[int, int],
           corridor: Tuple[int, int]) -> Tuple[List[Tuple[int, int]], List[Tuple[int, int]]]:
     """Split [lo, hi) cells into alternating blocks and corridors, starting and ending
-    with a block: returns (blocks, corridors) as half-open cell ranges."""
+    with a block: returns (blocks, corridors) as half-open cell ranges.  Block sizes
+    are drawn around the middle of ``block`` and scaled to fill the span exactly."""
+    span = hi - lo
+    mean_b, mean_c = sum(block) / 2.0, sum(corridor) / 2.0
+    n = max(1, int(round((span + mean_c) / (mean_b + mean_c))))
+    widths = rng.integers(corridor[0], corridor[1] + 1, size=n - 1)
+    sizes = rng.uniform(block[0], block[1], size=n)
+    sizes = sizes * (span - widths.sum()) / sizes.sum()
+    edges = np.round(np.cumsum(np.concatenate([[0.0], sizes]))).astype(int)
     blocks: List[Tuple[int, int]] = []
     corridors: List[Tuple[int, int]] = []
     pos = lo
-    while True:
-        size = int(rng.integers(block[0], block[1] + 1))
-        if hi - pos - size < corridor[1] + block[0]:
-            blocks.append((pos, hi))
-            break
-        blocks.append((pos, pos + size))
-        cw = int(rng.integers(corridor[0], corridor[1] + 1))
-        corridors.append((pos + size, pos + size + cw))
-        pos += size + cw
+    for i in range(n):
+        size = int(edges[i + 1] - edges[i])
+        end = hi if i == n - 1 else pos + size
+        blocks.append((pos, end))
+        if i < n - 1:
+            corridors.append((end, end + int(widths[i])))
+            pos = end + int(widths[i])
     return blocks, corridors
 
 
@@ -456,82 +493,69 @@ def _split(rng: np.random.Generator, lo: int, hi: int, size: Tuple[int, int], wa
 
 def _shops(occ: np.ndarray, rng: np.random.Generator, r0: int, r1: int, c0: int, c1: int,
            wall: int) -> List[Tuple[int, int, int, int]]:
-    """Carve a block into shops; returns their interiors."""
+    """Carve a block into two rows of shops (back to back); returns their interiors."""
     rooms = []
-    for (y0, y1) in _split(rng, r0 + wall, r1 - wall, (40, 80), wall):
-        for (x0, x1) in _split(rng, c0 + wall, c1 - wall, (40, 80), wall):
+    mid = (r0 + r1) // 2 + int(rng.integers(-8, 9))
+    for (y0, y1) in ((r0 + wall, mid - wall // 2), (mid + wall - wall // 2, r1 - wall)):
+        for (x0, x1) in _split(rng, c0 + wall, c1 - wall, (35, 65), wall):
             occ[y0:y1, x0:x1] = False
             rooms.append((y0, y1, x0, x1))
+            # A display island (at most half the room each way) with >= 1.2 m aisles.
+            ih = min(y1 - y0 - 24, (y1 - y0) // 2)
+            iw = min(x1 - x0 - 24, (x1 - x0) // 2)
+            if ih >= 6 and iw >= 6:
+                iy, ix = (y0 + y1 - ih) // 2, (x0 + x1 - iw) // 2
+                occ[iy:iy + ih, ix:ix + iw] = True
     return rooms
 
 
 def _hall(occ: np.ndarray, rng: np.random.Generator, r0: int, r1: int, c0: int, c1: int,
           wall: int) -> Tuple[int, int, int, int]:
-    """A large hall with rows of shelves (0.6 m deep, aisles >= 1.6 m)."""
+    """A large hall with rows of shelves (0.6 m deep, aisles >= 1.6 m, 2 m free at the ends)."""
     y0, y1, x0, x1 = r0 + wall, r1 - wall, c0 + wall, c1 - wall
     occ[y0:y1, x0:x1] = False
-    horizontal = rng.random() < 0.5
-    span0, span1 = (y0, y1) if horizontal else (x0, x1)
-    other0, other1 = (x0, x1) if horizontal else (y0, y1)
-    pos = span0 + 20
-    while pos + 6 + 20 <= span1:
-        a, b = other0 + 20, other1 - 20
-        if b > a:
-            if horizontal:
-                occ[pos:pos + 6, a:b] = True
-            else:
-                occ[a:b, pos:pos + 6] = True
+    pos = x0 + 20
+    while pos + 6 + 20 <= x1:
+        occ[y0 + 20:y1 - 20, pos:pos + 6] = True
         pos += 6 + int(rng.integers(16, 26))
     return (y0, y1, x0, x1)
 
 
-def _door_to_corridor(occ: np.ndarray, rng: np.random.Generator,
-                      room: Tuple[int, int, int, int], wall: int) -> None:
-    """Open a 1.0-1.6 m door in a wall of ``room`` that has free space right behind it."""
-    r0, r1, c0, c1 = room
-    width = int(rng.integers(10, 17))
-    sides = list(rng.permutation(4))
-    for side in sides:
-        if _try_door(occ, rng, room, int(side), width, wall, depth=wall + 1):
-            return
-
-
-def _door_to_neighbour(occ: np.ndarray, rng: np.random.Generator,
-                       room: Tuple[int, int, int, int], wall: int) -> None:
-    _door_to_corridor(occ, rng, room, wall)
-
-
 def _try_door(occ: np.ndarray, rng: np.random.Generator, room: Tuple[int, int, int, int],
-              side: int, width: int, wall: int, depth: int) -> bool:
-    """Cut a door of ``width`` cells through ``wall`` cells on ``side`` (0 bottom, 1 top,
-    2 left, 3 right) where the cells behind the wall are free along the whole door."""
+              wall: int, room_id: np.ndarray, want_corridor: bool
+              ) -> Optional[Tuple[int, Tuple[slice, slice]]]:
+    """Cut a door of 1.0-1.6 m through the ``wall``-cell wall of ``room`` where the
+    cells behind it are free and all belong to a corridor (``want_corridor``) or to
+    one other room.  Returns (other room or -1, door cells), or None."""
     r0, r1, c0, c1 = room
     H, Wd = occ.shape
-    along = (c0, c1) if side in (0, 1) else (r0, r1)
-    if along[1] - along[0] < width + 4:
-        return False
-    for _ in range(6):
-        p = int(rng.integers(along[0] + 2, along[1] - width - 1))
-        if side == 0:
-            behind = (slice(r0 - wall - 2, r0 - wall), slice(p, p + width))
-            cut = (slice(r0 - wall, r0), slice(p, p + width))
-        elif side == 1:
-            behind = (slice(r1 + wall, r1 + wall + 2), slice(p, p + width))
-            cut = (slice(r1, r1 + wall), slice(p, p + width))
-        elif side == 2:
-            behind = (slice(p, p + width), slice(c0 - wall - 2, c0 - wall))
-            cut = (slice(p, p + width), slice(c0 - wall, c0))
-        else:
-            behind = (slice(p, p + width), slice(c1 + wall, c1 + wall + 2))
-            cut = (slice(p, p + width), slice(c1, c1 + wall))
-        rs, cs = behind
-        if rs.start < 0 or cs.start < 0 or rs.stop > H or cs.stop > Wd:
-            return False
-        region = occ[behind]
-        if region.size and not region.any():
+    width = int(rng.integers(10, 17))
+    for side in rng.permutation(4):
+        along = (c0, c1) if side in (0, 1) else (r0, r1)
+        if along[1] - along[0] < width + 4:
+            continue
+        for _ in range(4):
+            p = int(rng.integers(along[0] + 2, along[1] - width - 1))
+            span = slice(p, p + width)
+            if side == 0:
+                behind, cut = (slice(r0 - wall - 2, r0 - wall), span), (slice(r0 - wall, r0), span)
+            elif side == 1:
+                behind, cut = (slice(r1 + wall, r1 + wall + 2), span), (slice(r1, r1 + wall), span)
+            elif side == 2:
+                behind, cut = (span, slice(c0 - wall - 2, c0 - wall)), (span, slice(c0 - wall, c0))
+            else:
+                behind, cut = (span, slice(c1 + wall, c1 + wall + 2)), (span, slice(c1, c1 + wall))
+            rs, cs = behind
+            if rs.start < 0 or cs.start < 0 or rs.stop > H or cs.stop > Wd:
+                break
+            if occ[behind].any():
+                continue
+            ids = np.unique(room_id[behind])
+            if ids.size != 1 or (int(ids[0]) == -1) != want_corridor:
+                continue
             occ[cut] = False
-            return True
-    return False
+            return int(ids[0]), cut
+    return None
 
 
 # ----------------------------------------------------------------------------- Stage output

@@ -78,12 +78,17 @@ class World:
         rows, cols = np.nonzero(ok)
         order = np.lexsort((cols, rows, dist[rows, cols]))
         for k in order:
-            xy = grid.center_of((int(rows[k]), int(cols[k])))
+            xy = _tidy(grid.center_of((int(rows[k]), int(cols[k]))))
             if _spaced(xy, chosen):
                 chosen.append(xy)
                 if len(chosen) == n:
                     return chosen
         raise InputError(self.source, f"room for only {len(chosen)} of {n} robots near the start")
+
+
+def _tidy(xy: Point) -> Point:
+    """Round a cell centre to micrometres (drops float noise such as 2.5500000000000003)."""
+    return (round(float(xy[0]), 6), round(float(xy[1]), 6))
 
 
 def _spaced(xy: Point, chosen: List[Point], spacing: float = START_SPACING_M) -> bool:
@@ -113,7 +118,7 @@ def bottom_left_start(grid: Grid, radius_m: float = 0.15) -> Point:
         clear = main
     cell = raster.nearest_true(clear, (0, 0))
     assert cell is not None
-    return grid.center_of(cell)
+    return _tidy(grid.center_of(cell))
 
 
 def load_world(path: str, resolution: float = 0.1,
