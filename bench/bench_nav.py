@@ -86,7 +86,8 @@ def timed(fn: Callable[[], object], repeat: int) -> Tuple[str, object]:
 
 def bench(name: str, data: np.ndarray, repeat: int, rng: np.random.Generator,
           stride: int = 3) -> None:
-    print(f"--- {name} (times: min / median / max of the runs)\n    map : {data.shape[0]}x{data.shape[1]} cells, "
+    print(f"--- {name} (times: min / median / max of the runs)\n"
+          f"    map: {data.shape[0]}x{data.shape[1]} cells, "
           f"{int((data == 0).sum())} free, {int((data == -1).sum())} unknown")
     ms, _ = timed(lambda: traversable(data, RADIUS_M / RES), repeat)
     print(f"traversable (r = 1.5 cells): {ms}")

@@ -34,7 +34,7 @@ consecutive samples that differ in both row and column the *corner* cell
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Dict, Sequence, Set, Tuple
+from typing import Dict, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -43,18 +43,23 @@ from .grid import FREE, Grid
 Point = Tuple[float, float]
 Cell = Tuple[int, int]
 
+_MAX_WALK_TABLE = 8_000_000   # entries of LineOfSightModel's walk table (int32) before it traces
+
 
 # --------------------------------------------------------------------------- segments
 
 
-def _walk_offsets(d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Row and column offsets from ``a`` of the walks a -> a + d, float (n, 2*m + 1) each.
+def segment_offsets(d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Row and column offsets of the discrete segments from (0, 0) to ``d``, float (n, 2*m + 1) each.
 
     Column ``2k`` is sample ``k``, column ``2k+1`` the corner between samples
     ``k`` and ``k+1``; ``m`` is the longest walk's sample count and shorter walks
     repeat their end cell.  ``d``: int (n, 2) [drow, dcol].  The walk is
     translation invariant, so offsets from ``a`` are all that is needed.
     """
+    d = np.asarray(d, dtype=np.int64).reshape(-1, 2)
+    if len(d) == 0:
+        return np.zeros((0, 1)), np.zeros((0, 1))
     n = np.abs(d).max(axis=1)
     np.maximum(n, 1, out=n)
     m = int(n.max())
@@ -79,11 +84,11 @@ def _segment_occupancy(occupied: np.ndarray, a_cells: np.ndarray, b_cells: np.nd
     """Occupancy along the discrete segments a_cells[i] -> b_cells[i], bool (n, 2*m + 1).
 
     ``a_cells``/``b_cells``: int (n, 2) [row, col]; layout as in
-    :func:`_walk_offsets`.  Out-of-grid cells read as True.
+    :func:`segment_offsets`.  Out-of-grid cells read as True.
     """
     a = np.asarray(a_cells, dtype=np.int64).reshape(-1, 2)
     b = np.asarray(b_cells, dtype=np.int64).reshape(-1, 2)
-    seq_r, seq_c = _walk_offsets(b - a)
+    seq_r, seq_c = segment_offsets(b - a)
     h, w = occupied.shape
     ends = np.concatenate([a, b])
     if (ends.min(axis=0) >= 0).all() and ends[:, 0].max() < h and ends[:, 1].max() < w:
@@ -232,16 +237,20 @@ class LineOfSightModel(LinkModel):
         self.range_m = float(range_m)
         self.threshold = 0.0
         self._reach = self.range_m * (1.0 + 1e-9)
-        self._blocked_flat = np.ascontiguousarray(_blocking(truth)).reshape(-1)
+        self._blocked = _blocking(truth)
+        self._blocked_flat = np.ascontiguousarray(self._blocked).reshape(-1)
         # Every walk a pair in range can need, as flat index offsets from its first cell
         # (the walk is translation invariant): one gather per query instead of tracing.
-        # Shape (2L+1, 2L+1, 2L+3), int32; about 4 MB for 5 m at 0.1 m cells.
+        # Shape (2L+1, 2L+1, 2L+3), int32; about 4 MB for 5 m at 0.1 m cells.  Ranges
+        # too long for such a table trace each query instead.
         self._half = int(math.ceil(self._reach / truth.resolution)) + 1
-        span = np.arange(-self._half, self._half + 1)
-        d = np.stack(np.meshgrid(span, span, indexing="ij"), axis=-1).reshape(-1, 2)
-        seq_r, seq_c = _walk_offsets(d)
-        self._walks = (seq_r * truth.width + seq_c).astype(np.int32).reshape(
-            len(span), len(span), -1)
+        self._walks = None  # type: Optional[np.ndarray]
+        if (2 * self._half + 1) ** 3 <= _MAX_WALK_TABLE:
+            span = np.arange(-self._half, self._half + 1)
+            d = np.stack(np.meshgrid(span, span, indexing="ij"), axis=-1).reshape(-1, 2)
+            seq_r, seq_c = segment_offsets(d)
+            self._walks = (seq_r * truth.width + seq_c).astype(np.int32).reshape(
+                len(span), len(span), -1)
 
     def quality_many(self, a_xy: np.ndarray, b_xy: np.ndarray) -> np.ndarray:
         a_xy = np.asarray(a_xy, dtype=float).reshape(-1, 2)
@@ -256,9 +265,12 @@ class LineOfSightModel(LinkModel):
               & (a[:, 0] < h) & (b[:, 0] < h) & (a[:, 1] < w) & (b[:, 1] < w))
         near = np.flatnonzero(ok)
         if len(near):
-            an, dn = a[near], b[near] - a[near] + self._half
-            idx = self._walks[dn[:, 0], dn[:, 1]] + (an[:, 0] * w + an[:, 1])[:, None]
-            los = ~self._blocked_flat.take(idx).any(axis=1)
+            if self._walks is None:
+                los = line_of_sight_many(self._blocked, a[near], b[near])
+            else:
+                an, dn = a[near], b[near] - a[near] + self._half
+                idx = self._walks[dn[:, 0], dn[:, 1]] + (an[:, 0] * w + an[:, 1])[:, None]
+                los = ~self._blocked_flat.take(idx).any(axis=1)
             q[near[los]] = 1.0 - d[near[los]] / self._reach
         return q
 

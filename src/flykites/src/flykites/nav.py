@@ -25,6 +25,7 @@ from scipy.sparse.csgraph import dijkstra
 from .grid import FREE, OCCUPIED
 
 Point = Tuple[float, float]
+CacheEntry = Tuple[float, np.ndarray, Optional[np.ndarray]]  # (limit_m, distances, predecessors)
 
 # The 8 lattice directions (d_row, d_col); the first four are the "forward"
 # half, the last four their opposites.
@@ -131,7 +132,8 @@ def _segments_clear(mask: np.ndarray, r0: np.ndarray, c0: np.ndarray, r1: np.nda
     return np.logical_and.reduceat(ok, starts)
 
 
-def _cells_of(points: np.ndarray, resolution: float, origin: Point) -> Tuple[np.ndarray, np.ndarray]:
+def _cells_of(points: np.ndarray, resolution: float,
+              origin: Point) -> Tuple[np.ndarray, np.ndarray]:
     """(rows, cols) int64 of world points (k, 2) [x, y]; not clipped (as Grid.cell_of)."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     rows = np.floor((pts[:, 1] - origin[1]) / resolution).astype(np.int64)
@@ -219,8 +221,8 @@ class NavGraph:
         self.direct_m = float(direct_m)
         self.cache_size = int(cache_size)
         self.trav = traversable(map_data, self.radius_m / self.resolution)
-        # node -> (limit_m, distances (n,), predecessors (n,) or None until a path is asked for)
-        self._cache: "OrderedDict[int, Tuple[float, np.ndarray, Optional[np.ndarray]]]" = OrderedDict()
+        # node -> (limit_m, distances (n,), predecessors (n,) or None until a path is needed)
+        self._cache: "OrderedDict[int, CacheEntry]" = OrderedDict()
         self._tree = None
         self._build()
 
@@ -557,7 +559,9 @@ class DistanceField:
         return self._resolve(points)[0]
 
     def path_to(self, point: Point) -> Optional[List[Point]]:
-        """World points: the source, the lattice nodes, then ``point`` exactly; None if unreachable."""
+        """World points: the source, the lattice nodes, then ``point`` exactly.
+
+        None if unreachable."""
         total, nodes, direct = self._resolve(np.asarray(point, dtype=float))
         goal = (float(point[0]), float(point[1]))
         if not math.isfinite(total[0]):

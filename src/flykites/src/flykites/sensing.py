@@ -6,44 +6,49 @@ It stands in for a laser scanner with gmapping and perfect localisation
 Visibility
 ----------
 A *ray* is the 4-connected discrete segment of :mod:`flykites.comm` from the
-sensor cell to one of the cells on the rim of the sensing disc (the disc
-cells with a 4-neighbour outside it); the rays to all rim cells together pass
-through every cell of the disc.  A cell within range is *visible* when some ray
-reaches it with every cell before it on that ray free (the sensor cell
-included).  Then:
+sensor cell to one of the cells on the rim of the sensing disc (the disc cells
+with a 4-neighbour outside it); the rays to all rim cells together pass
+through every cell of the disc.  Each cell is judged on its own ray: of the
+rays through it, the one passing closest to the cell's centre.  A cell within
+range is *visible* when every cell before it on its ray is free (the sensor
+cell included).  Then:
 
 * visible free cells are marked FREE;
-* visible obstacle cells -- the first obstacle of an unblocked ray -- are
-  marked OCCUPIED (walls are seen);
+* visible obstacle cells -- the first obstacle on a clear ray -- are marked
+  OCCUPIED (walls are seen);
 * an obstacle cell within range that touches (8-neighbourhood) a visible free
   cell is marked OCCUPIED too, so that a wall seen at a grazing angle has no
   gaps that would look like frontiers;
 * everything else is UNKNOWN (-1).
 
-Because a ray is 4-connected and only continues through free cells, a cell
-marked free is joined to the sensor by a 4-connected path of free cells that
-stays within about one cell of a straight line: nothing behind an
-8-connected wall, or around a corner, is ever marked free.  Outside the map
-counts as obstacle, unknown cells of the truth too.
+A ray is 4-connected and the part of it before a visible cell is free, so a
+cell marked free is joined to the sensor by a 4-connected path of free cells
+that stays within 1.4 cells of the straight segment between the two cell
+centres (measured for 10 m at 0.1 m): nothing behind an 8-connected wall or
+around a corner is marked free, and an open disc is seen without holes.
+Outside the map counts as obstacle, and so do unknown cells of the truth.
 
 Speed
 -----
 The rays from one cell share prefixes; merged, they form a *ray trie* (about
-63,000 nodes for a 10 m disc at 0.1 m, twice the number of cells).  Listed in
-depth-first order, the descendants of a node are the contiguous range
-``(i, end[i])``, so "some earlier cell on my ray is an obstacle" is a single
-running maximum of ``end`` over the obstacle nodes.  A scan is then a few
-whole-array numpy operations on the window around the robot, with no Python
-loop and no per-ray work.
+63,000 nodes for a 10 m disc at 0.1 m, twice the number of cells), built once
+per radius.  Listed in depth-first order, the descendants of a node are the
+contiguous range ``(i, end[i])``.  The nodes hidden by obstacles are the union
+of the ranges of the obstacle nodes; only obstacle cells with a free neighbour
+(found once for the whole map) can start such a range, and the outermost
+ranges follow from one running maximum over those few hundred nodes.  A scan
+is then a handful of numpy operations on the window around the robot, with no
+Python loop and no per-ray work.
 """
 
 from functools import lru_cache
 from typing import List, Sequence, Tuple
 
 import numpy as np
+from scipy import ndimage
 
 from .agents.interface import MapPatch
-from .comm import _walk_offsets, line_of_sight_many
+from .comm import segment_offsets, line_of_sight_many
 from .grid import FREE, OCCUPIED, UNKNOWN, Grid, Point
 
 
@@ -80,7 +85,7 @@ def ray_trie(radius_cells: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.
     targets = np.stack([dr[rim], dc[rim]], axis=1)
     targets = targets[np.argsort(np.arctan2(targets[:, 0], targets[:, 1]), kind="stable")]
     if len(targets):
-        seq_r, seq_c = _walk_offsets(targets)
+        seq_r, seq_c = segment_offsets(targets)
     else:
         seq_r = seq_c = np.zeros((0, 1))
 
@@ -158,64 +163,60 @@ class RangeSensor:
         self.radius_cells = int(np.floor(self.range_m / truth.resolution + 1e-9))
         radius = self.radius_cells
         self.offsets, self.parent, end, canonical = ray_trie(radius)
-        self._side = 2 * radius + 1
         self._n = len(end)
-        # obstacles padded by the radius: the window around any inside cell is a plain slice
-        self._blocked = np.pad(truth.data != FREE, radius, mode="constant", constant_values=True)
-        cell = (self.offsets[:, 0] + radius) * self._side + self.offsets[:, 1] + radius
-        self._node_cell = cell.astype(np.intp)
-        # the nodes of each window cell, grouped (CSR): nodes_by_cell[first_node[k]:][:node_count[k]]
+        # The window is the disc's square plus a one-cell frame, so every disc cell has its
+        # 8 neighbours in it; the map is padded with obstacles so a window is a plain slice.
+        self._half = radius + 1
+        side = self._side = 2 * self._half + 1
+        blocked = np.pad(truth.data != FREE, self._half, mode="constant", constant_values=True)
+        free = ~blocked
+        near_free = ndimage.binary_dilation(free, structure=np.ones((3, 3), dtype=bool))
+        self._blocked = blocked
+        # obstacle cells with a free 8-neighbour: they hold every first obstacle of a ray
+        # (rays are 4-connected) and every wall face; static, so found once
+        self._edge = near_free & blocked
+        cell = (self.offsets[:, 0] + self._half) * side + self.offsets[:, 1] + self._half
+        # the nodes of each window cell (CSR): nodes_by_cell[first_node[k]:][:node_count[k]]
         self._nodes_by_cell = np.argsort(cell, kind="stable").astype(np.intp)
-        self._node_count = np.bincount(cell, minlength=self._side * self._side).astype(np.intp)
+        self._node_count = np.bincount(cell, minlength=side * side).astype(np.intp)
         self._first_node = (np.cumsum(self._node_count) - self._node_count).astype(np.intp)
         self._end = np.asarray(end, dtype=np.int64)
-        self._canonical = canonical.ravel().astype(np.intp)
-        span = np.arange(-radius, radius + 1)
-        self._disc = (span[:, None] ** 2 + span[None, :] ** 2) <= radius * radius
+        framed = np.full((side, side), self._n, dtype=np.intp)
+        framed[1:-1, 1:-1] = canonical
+        self._canonical = framed.ravel()
+        span = np.arange(-self._half, self._half + 1)
+        self._disc = ((span[:, None] ** 2 + span[None, :] ** 2) <= radius * radius).ravel()
+        self._neighbours = np.array([-side - 1, -side, -side + 1, -1, 1, side - 1, side, side + 1],
+                                    dtype=np.intp)
 
-    def visible_nodes(self, window: np.ndarray) -> np.ndarray:
-        """Which trie nodes a clear ray reaches, bool (n + 1,); the last entry (cells outside the disc) is False.
+    def _open_nodes(self, edge_cells: np.ndarray) -> np.ndarray:
+        """Which trie nodes a clear ray reaches, bool (n + 1,); the last entry is False.
 
-        ``window``: bool (2R+1, 2R+1) obstacles around the sensor, centre = sensor cell.
+        ``edge_cells``: flat window indices of the obstacle cells with a free
+        neighbour.  The first obstacle of each branch hides its descendants, and
+        deeper obstacles lie in such a range already, so these cells' nodes suffice.
         """
         n = self._n
-        if window[self.radius_cells, self.radius_cells]:
-            open_ = np.zeros(n + 1, dtype=bool)
-            open_[0] = True
-            return open_
-        # The first obstacle of each branch hides its descendants; deeper obstacles lie in
-        # such a range already.  A first obstacle follows a free cell on a 4-connected ray,
-        # so the obstacle cells with a free 4-neighbour hold all of them.
-        free = ~window
-        edge = np.zeros_like(window)
-        edge[1:] |= free[:-1]
-        edge[:-1] |= free[1:]
-        edge[:, 1:] |= free[:, :-1]
-        edge[:, :-1] |= free[:, 1:]
-        edge &= window
-        cells = np.flatnonzero(edge)
-        counts = self._node_count[cells]
-        total = int(counts.sum())
-        # concatenate the node lists of those cells, then restore depth-first order
-        shift = np.repeat(self._first_node[cells] - (np.cumsum(counts) - counts), counts)
-        idx = np.sort(self._nodes_by_cell[shift + np.arange(total)])
+        counts = self._node_count[edge_cells]
+        # concatenate the node lists of the edge cells, then restore depth-first order
+        shift = np.repeat(self._first_node[edge_cells] - (np.cumsum(counts) - counts), counts)
+        idx = np.sort(self._nodes_by_cell[shift + np.arange(int(counts.sum()))])
         ends = self._end[idx]
-        # a range not inside an earlier one (laminar ranges, depth-first order) is outermost
+        # a range not inside an earlier one (ranges are laminar) is outermost
         outer = np.ones(len(idx), dtype=bool)
         if len(idx) > 1:
             outer[1:] = idx[1:] >= np.maximum.accumulate(ends)[:-1]
-        starts, stops = idx[outer] + 1, ends[outer]
-        # alternate open / hidden runs: [0, s0) open, [s0, t0) hidden, [t0, s1) open, ...
-        bounds = np.empty(2 * len(starts) + 2, dtype=np.int64)
+        # alternate open / hidden runs: [0, i0] open, (i0, end0) hidden, [end0, i1] open, ...
+        bounds = np.empty(2 * int(outer.sum()) + 2, dtype=np.int64)
         bounds[0] = 0
-        bounds[1:-1:2] = starts
-        bounds[2:-1:2] = stops
+        bounds[1:-1:2] = idx[outer] + 1
+        bounds[2:-1:2] = ends[outer]
         bounds[-1] = n
         runs = np.zeros(len(bounds), dtype=bool)
         runs[0:-1:2] = True
         lengths = np.empty(len(bounds), dtype=np.int64)
         lengths[:-1] = np.diff(bounds)
-        lengths[-1] = 1                       # the sentinel node for cells outside the disc
+        lengths[-1] = 1                       # the sentinel node of cells outside the disc
         return np.repeat(runs, lengths)
 
     def scan(self, xy: Point) -> MapPatch:
@@ -226,26 +227,30 @@ class RangeSensor:
         outside the map sees nothing.
         """
         r, c = self.truth.cell_of(xy)
-        radius, side = self.radius_cells, self._side
+        radius, half, side = self.radius_cells, self._half, self._side
         h, w = self.truth.shape
         r0, r1 = max(r - radius, 0), min(r + radius + 1, h)
         c0, c1 = max(c - radius, 0), min(c + radius + 1, w)
         if not self.truth.inside((r, c)):
             return MapPatch(r0, c0, np.full((max(r1 - r0, 0), max(c1 - c0, 0)), UNKNOWN, dtype=np.int8))
-        window = self._blocked[r:r + side, c:c + side]   # padded coordinates: (r, c) is the centre
-        seen = self.visible_nodes(window).take(self._canonical).reshape(side, side)
-        # obstacle cells next to a visible free cell: the wall's face, even at grazing angles
-        free_seen = seen & ~window
-        near = free_seen.copy()
-        near[1:] |= free_seen[:-1]
-        near[:-1] |= free_seen[1:]
-        grown = near.copy()
-        grown[:, 1:] |= near[:, :-1]
-        grown[:, :-1] |= near[:, 1:]
-        seen |= grown & window & self._disc
+        # in padded coordinates the window starting at (r, c) is centred on the sensor
+        window = self._blocked[r:r + side, c:c + side].ravel()
+        centre = half * side + half
+        if window[centre]:
+            seen = np.zeros(side * side, dtype=bool)   # inside an obstacle: sees only that
+            seen[centre] = True
+        else:
+            edge = np.flatnonzero(self._edge[r:r + side, c:c + side])
+            edge = edge[self._disc[edge]]
+            seen = self._open_nodes(edge).take(self._canonical)
+            # wall faces: edge cells with a visible free 8-neighbour, even at grazing angles
+            around = edge[:, None] + self._neighbours
+            face = (seen.take(around) & ~window.take(around)).any(axis=1)
+            seen[edge[face]] = True
         # -1 where unseen, else 0 (free) or 100 (obstacle), in int8 arithmetic
         values = seen.view(np.int8) * (window.view(np.int8) * np.int8(OCCUPIED) + np.int8(1)) - np.int8(1)
-        a, b = r0 - (r - radius), c0 - (c - radius)
+        values = values.reshape(side, side)
+        a, b = r0 - (r - half), c0 - (c - half)
         return MapPatch(r0, c0, values[a:a + (r1 - r0), b:b + (c1 - c0)])
 
 

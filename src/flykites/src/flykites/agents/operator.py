@@ -114,7 +114,7 @@ class FlyKitesOperator:
         if not pts:
             return
         centre = tuple(np.mean(np.array(pts, dtype=float), axis=0))
-        if distance(centre, self.here) < 2.0 * self.config.operator_step_m:
+        if distance(centre, self.here) < self.config.operator_step_m:
             return
         nav = self.knowledge.nav(self.now, force=True)
         field = nav.field(self.here)

@@ -98,7 +98,7 @@ class FlyKitesRobot:
         self.prev_neighbours: frozenset = frozenset()
         self.together: Dict[str, bool] = {}   # still in range since our last meeting (not yet parted, IV)
         self.misses: Dict[str, int] = {}
-        self.heading_to_event = False
+        self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
         self.here: Point = setup.start
         self.now = 0.0
@@ -427,14 +427,14 @@ class FlyKitesRobot:
             self.log.add(now, "replan", reason="navigation failed")
         if ev is not None:
             target = self._operator_point() if ev.kind == "return" else ev.point
-            if self.heading_to_event:
+            if self.heading_to is ev:
                 if idle and distance(self.here, target) > AT_POINT_M:
                     self._go(target, actions)
                 return
             if now >= self.next_check_s or idle:
                 self.next_check_s = now + CHECK_PERIOD_S
                 if self._must_leave(ev, target):
-                    self.heading_to_event = True
+                    self.heading_to = ev
                     self._go(target, actions)
                     return
         if not idle and now < self.next_check_s - CHECK_PERIOD_S + 0.01:
@@ -489,7 +489,7 @@ class FlyKitesRobot:
             if self._go(goal, actions):
                 return
         if target is not None:
-            self.heading_to_event = True
+            self.heading_to = ev
             self._go(target, actions)
         elif not frontiers and not self.finished:
             self.finished = True

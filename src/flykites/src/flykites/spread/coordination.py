@@ -89,15 +89,20 @@ def next_meeting(nav: NavGraph, frontiers: Sequence[Frontier], here: Point, now_
     chosen = _select_frontiers(frontiers, here_dist, config.max_plan_frontiers)
     deadline = return_deadline(returns, planned_returns, config.return_latency_s)
     plans: List[MeetingPlan] = []
-    decision = _solve(nav, frontiers, chosen, here, now_s, events_i, events_j, deadline, config, plans)
-    if not allow_return:
-        return decision
-    # Return rule (eq. 6): can either robot still reach the operator in time
-    # after the planned meeting?
     home = nav.field(operator_point)
-    back = home.distance_to(decision.meet_point) / speed * slack if home is not None else math.inf
-    if decision.meet_time_s + EXCHANGE_S + back <= deadline or not math.isfinite(back):
-        return decision
+    urgent = deadline - now_s < 0.5 * config.return_latency_s
+    if not urgent or not allow_return:
+        decision = _solve(nav, frontiers, chosen, here, now_s, events_i, events_j, deadline, config, plans)
+        if not allow_return:
+            return decision
+        # Return rule (eq. 6): can either robot still reach the operator in
+        # time after the planned meeting?
+        back = home.distance_to(decision.meet_point) / speed * slack if home is not None else math.inf
+        if decision.meet_time_s + EXCHANGE_S + back <= deadline or not math.isfinite(back):
+            return decision
+    # Either the check failed, or so little of T^_h is left that no useful
+    # meeting fits before it (a careful reading: waiting for the check to
+    # fail only idles the pair): the planner becomes the messenger now.
     to_op = home.distance_to(here) / speed * slack if home is not None else math.inf
     arrival = now_s + to_op
     ret = PlanEvent("return", "operator", tuple(operator_point), arrival)

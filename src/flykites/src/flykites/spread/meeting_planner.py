@@ -506,8 +506,26 @@ def _mutual_windows(inst: _Inst) -> Tuple[Dict[int, Tuple[float, float]], Dict[i
 
 _MEET_TIME_WEIGHT = 2        # cost per tick of a later meeting (travel costs 1 per tick)
 _ROUTING_SOLUTION_LIMIT = 200
-# deterministic first-solution strategies, tried in turn until one succeeds
-_FIRST_SOLUTIONS = ("PARALLEL_CHEAPEST_INSERTION", "PATH_CHEAPEST_ARC")
+# deterministic first solution; when it fails, the route without frontiers is the start
+_FIRST_SOLUTION = "PARALLEL_CHEAPEST_INSERTION"
+
+
+def _seed_route(inst: _Inst, r: int, meet_windows: Dict[int, Tuple[float, float]]) -> Optional[List[_Stop]]:
+    """Robot ``r``'s route without frontiers meeting earliest in ``meet_windows``; None if none."""
+    A, B = _meet_tables(inst, r)
+    best: Optional[Tuple[float, int, int]] = None
+    for ci, c in enumerate(inst.meet_nodes):
+        if c not in meet_windows:
+            continue
+        lo, hi = meet_windows[c]
+        for k in range(A.shape[0]):
+            m = max(A[k, ci], lo, inst.lb)
+            if m <= min(B[k, ci], hi, inst.deadline) and (best is None or m < best[0]):
+                best = (m, k, c)
+    if best is None:
+        return None
+    events = [_Stop(FIXED, e.node, k) for k, e in enumerate(inst.fixed[r])]
+    return events[:best[1]] + [_Stop(MEET, best[2], -1)] + events[best[1]:]
 
 
 def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict[int, Tuple[float, float]],
@@ -523,11 +541,14 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
     """
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
+    seed = _seed_route(inst, r, meet_windows)
+    if seed is None:
+        return None                  # not even a route without frontiers
     tk = _ticks_for(inst)
     H = _horizon(inst, tk)
     wins = {c: tk.window(lo, hi) for c, (lo, hi) in meet_windows.items()}
     wins = {c: w for c, w in wins.items() if w[0] <= w[1]}
-    if not wins:
+    if seed[[x.kind for x in seed].index(MEET)].node not in wins:
         return None
     stops = ([_Stop(FRONTIER, f, -1) for f in frontiers]
              + [_Stop(FIXED, e.node, k) for k, e in enumerate(inst.fixed[r])]
@@ -541,6 +562,8 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
     dist = _duration_ticks(inst.d[np.ix_(nodes, nodes)], big)
     transit = np.minimum(svc[:, None] + dist, big)
     transit[:, 1] = 0
+    is_frontier = np.array([False, False] + [s.kind == FRONTIER for s in stops])
+    transit[is_frontier, 1] = big    # frontiers only before the last event (beyond the capacity)
     dist[:, 1] = 0
     transit[1, :] = 0
     dist[1, :] = 0
@@ -551,7 +574,6 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
     routing.AddDimension(routing.RegisterTransitMatrix(transit.tolist()), H, H, False, "time")
     tdim = routing.GetDimensionOrDie("time")
     tdim.CumulVar(routing.Start(0)).SetRange(tk.lo(inst.start_time[r]), tk.lo(inst.start_time[r]))
-    end = routing.End(0)
 
     rew = [inst.reward[s.node] for s in stops if s.kind == FRONTIER]
     time_cost = (len(nodes) + _MEET_TIME_WEIGHT + 1) * H
@@ -561,7 +583,6 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
         if s.kind == FRONTIER:
             pen = int(min(time_cost * inst.reward[s.node] / min(rew), 1e15))
             routing.AddDisjunction([idx], pen)
-            routing.NextVar(idx).RemoveValue(end)          # frontiers only before the last event
         elif s.kind == FIXED:
             ev = inst.fixed[r][s.ref]
             tdim.CumulVar(idx).SetRange(*tk.window(ev.earliest_s, ev.latest_s))
@@ -576,17 +597,19 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
         dwell = int(svc[manager.IndexToNode(fixed_idx[k])])
         slv.Add(tdim.CumulVar(fixed_idx[k + 1]) >= tdim.CumulVar(fixed_idx[k]) + dwell)
 
-    sol = None
-    t_end = time.perf_counter() + time_cap_s
-    for strategy in _FIRST_SOLUTIONS:
-        params = pywrapcp.DefaultRoutingSearchParameters()
-        params.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, strategy)
-        params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT
-        params.solution_limit = _ROUTING_SOLUTION_LIMIT
-        params.time_limit.FromMilliseconds(max(1, int((t_end - time.perf_counter()) * 1e3)))
-        sol = routing.SolveWithParameters(params)
-        if sol is not None:
-            break
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    if _FIRST_SOLUTION:
+        params.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, _FIRST_SOLUTION)
+    params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT
+    params.solution_limit = _ROUTING_SOLUTION_LIMIT
+    params.time_limit.FromMilliseconds(max(1, int(time_cap_s * 1e3)))
+    routing.CloseModelWithParameters(params)
+    sol = routing.SolveWithParameters(params) if _FIRST_SOLUTION else None
+    if sol is None:                  # start the local search from the route without frontiers
+        where = {(s.kind, s.node, s.ref): manager.NodeToIndex(k + 2) for k, s in enumerate(stops)}
+        start = routing.ReadAssignmentFromRoutes([[where[(s.kind, s.node, s.ref)] for s in seed]], True)
+        if start is not None:
+            sol = routing.SolveFromAssignmentWithParameters(start, params)
     if sol is None:
         return None
     out, idx = [], sol.Value(routing.NextVar(routing.Start(0)))
@@ -606,11 +629,14 @@ def _fix_order(stops: List[_Stop]) -> List[_Stop]:
     return out
 
 
-def _two_stage(inst: _Inst, first: int, relaxed: bool, deadline_wall: float,
-               calls_left: int) -> Optional[MeetingPlan]:
-    """Route robot ``first`` (choosing the meeting node), then the other one."""
+def _two_stage(inst: _Inst, first: int, relaxed: bool, deadline_wall: float, calls_left: int,
+               windows: Tuple[Dict[int, Tuple[float, float]], Dict[int, Tuple[float, float]]]
+               ) -> Optional[MeetingPlan]:
+    """Route robot ``first`` (choosing the meeting node), then the other one.
+
+    ``windows`` is :func:`_mutual_windows` of ``inst``.
+    """
     second = 1 - first
-    windows = _mutual_windows(inst)
     excluded: List[int] = []
     plan = None
     for _ in range(3):                       # the chosen node, then up to two next-best ones
@@ -673,9 +699,13 @@ def solve_tsptw(problem: MeetingProblem, time_cap_s: float = 0.05) -> MeetingPla
         best = _frontierless(x, "fallback", relaxed)
         if best is None:
             return None                      # the meeting alone is impossible (metric travel times)
-        if x.frontiers:
-            for k, first in enumerate((0, 1)):
-                best = _better(x, best, _two_stage(x, first, relaxed, deadline_wall, 4 - 2 * k))
+        windows = _mutual_windows(x)
+        useful = set(_useful_frontiers(x, 0, windows[0])) | set(_useful_frontiers(x, 1, windows[1]))
+        top = sum(x.reward[f] for f in useful)
+        for k, first in enumerate((0, 1) if useful else ()):
+            if best.reward >= top - 1e-9 and best.meet_time_s <= x.lb + TIME_TOL_S:
+                break                        # every frontier at the earliest meeting: unbeatable
+            best = _better(x, best, _two_stage(x, first, relaxed, deadline_wall, 4 - 2 * k, windows))
         return best
 
     plan = _with_gap_relaxation(inst, run)

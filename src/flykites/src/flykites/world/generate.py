@@ -79,6 +79,8 @@ def generate_cave(seed: int, scale: float = 1.0) -> Tuple[Grid, Point]:
         if not (margin + radius <= b[0] <= width_m - margin - radius
                 and margin + radius <= b[1] <= height_m - margin - radius):
             continue
+        if free[int(b[1] / RES), int(b[0] / RES)]:
+            continue  # ends inside another tunnel: the full test below would fail too
         if not tunnels.clear(k, b, radius, wall, min_angle):
             continue
         fails = 0

@@ -1,0 +1,39 @@
+"""The command line: outputs of a run, and one-line errors with exit 2."""
+
+import json
+import subprocess
+import sys
+
+from flykites.cli import main
+
+
+def test_run_writes_metrics_and_pictures(rooms_png, tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["run", "--world", str(rooms_png), "--method", "full-comm", "--robots", "2",
+                 "--time-limit", "200", "--quiet", "--out", str(out)])
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("world", "method", "robots", "seed", "free_area_m2", "explored_area_m2", "operator_area_m2",
+                "exploration_time_s", "operator_map_time_s", "finish_time_s", "task_completion_pct",
+                "avg_task_latency_s", "max_task_latency_s", "tasks", "meetings", "spontaneous_meetings",
+                "returns", "planner_calls", "planner_ms_p50", "planner_ms_p95", "sim_s", "wall_s", "rtf"):
+        assert key in metrics
+    assert (out / "map.png").stat().st_size > 1000 and (out / "coverage.png").exists()
+    assert "explor" in capsys.readouterr().out
+
+
+def test_bad_world_exits_2_with_one_line(tmp_path):
+    bad = tmp_path / "bad.world"
+    bad.write_text('floorplan ( name "x" bitmap "missing.png" size [10 10 1] )\n')
+    proc = subprocess.run([sys.executable, "-m", "flykites.cli", "run", "--world", str(bad), "--quiet",
+                           "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert "bad.world" in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_robot_count_exits_2(rooms_png):
+    proc = subprocess.run([sys.executable, "-m", "flykites.cli", "run", "--world", str(rooms_png),
+                           "--robots", "0"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr

@@ -1,0 +1,37 @@
+"""Parameters: the shipped YAML equals the defaults; bad files name the line."""
+
+from pathlib import Path
+
+import pytest
+
+from flykites.config import Config, load_config
+from flykites.errors import InputError
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_shipped_config_equals_defaults():
+    assert load_config(str(REPO / "config" / "flykites.yaml")) == Config()
+
+
+@pytest.mark.parametrize("text,line,field", [
+    ("robot_speed_mps: -0.6\n", 1, "robot_speed_mps"),
+    ("dt_s: 0.5\nlink_range_m: 0\n", 2, "link_range_m"),
+    ("dt_s: 0.5\nsensor_range: 10\n", 2, "sensor_range"),
+    ("dt_s: fast\n", 1, "dt_s"),
+    ("meeting_solver: greedy\n", 1, "meeting_solver"),
+])
+def test_bad_values_name_file_line_and_field(tmp_path, text, line, field):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        load_config(str(path))
+    assert info.value.line == line and info.value.field == field
+    assert str(path) in str(info.value)
+
+
+def test_truncated_yaml_is_an_input_error(tmp_path):
+    path = tmp_path / "cut.yaml"
+    path.write_text("flykites:\n  dt_s: [0.5,\n")
+    with pytest.raises(InputError):
+        load_config(str(path))

@@ -1,0 +1,70 @@
+"""Whole missions on a small world: full-comm and FlyKites' spread mode."""
+
+import pytest
+
+from flykites.sim.mission import run_mission
+
+
+def test_full_comm_reaches_full_coverage(rooms_world):
+    result = run_mission(rooms_world, method="full-comm", robots=3, seed=0, time_limit_s=600)
+    m = result.metrics
+    assert m["exploration_time_s"] is not None and m["fleet_coverage"] >= 0.99
+    assert m["operator_map_time_s"] == m["exploration_time_s"]   # shared map, instantly
+
+
+def test_full_comm_is_deterministic(rooms_world):
+    a = run_mission(rooms_world, method="full-comm", robots=3, seed=3, time_limit_s=200).metrics
+    b = run_mission(rooms_world, method="full-comm", robots=3, seed=3, time_limit_s=200).metrics
+    for key in ("exploration_time_s", "explored_area_m2", "sim_s"):
+        assert a[key] == b[key]
+
+
+@pytest.fixture(scope="module")
+def spread_run(tmp_path_factory):
+    from conftest import draw_rooms, write_png
+    from flykites.world.model import load_world
+    png = write_png(tmp_path_factory.mktemp("w") / "rooms.png", draw_rooms())
+    world = load_world(str(png), image_resolution=0.1)
+    return run_mission(world, method="flykites", robots=3, seed=0, time_limit_s=1500)
+
+
+def test_flykites_operator_ends_with_full_map(spread_run):
+    m = spread_run.metrics
+    assert m["operator_map_time_s"] is not None
+    assert m["operator_coverage"] >= 0.99
+    assert m["meetings"] > 0 and m["returns"] > 0 and m["planner_calls"] > 0
+
+
+def test_ring_invariant_after_every_meeting(spread_run):
+    """Each robot keeps exactly its two ring neighbours, and every meeting is
+    with one of them (spontaneous ones are counted apart)."""
+    agents = spread_run.engine.agents
+    ring = ["robot_1", "robot_2", "robot_3"]
+    for k, name in enumerate(ring):
+        assert agents[name].pred == ring[k - 1]
+        assert agents[name].succ == ring[(k + 1) % 3]
+    for ev in spread_run.trace.events:
+        if ev.kind == "meeting":
+            robot = agents[ev.agent]
+            assert ev.get("partner") == robot.succ      # the predecessor plans each meeting
+
+
+def test_every_confirmed_meeting_is_kept_or_counted_missed(spread_run):
+    events = spread_run.trace.events
+    planned = [(ev.agent, ev.get("partner"), ev.get("next_time_s")) for ev in events
+               if ev.kind == "meeting" and ev.get("next_time_s") is not None]
+    held = [(ev.agent, ev.get("partner"), ev.time_s) for ev in events if ev.kind == "meeting"]
+    missed = [(ev.agent, ev.get("partner"), ev.time_s) for ev in events if ev.kind == "meeting_missed"]
+    end = spread_run.engine.time_s
+    for agent, partner, t in planned:
+        if t + 60.0 > end:
+            continue   # still pending when the mission ended
+        kept = any(a == agent and p == partner and t - 130.0 <= h <= t + 60.0 for a, p, h in held)
+        lost = any({a, p} == {agent, partner} and h >= t for a, p, h in missed)
+        assert kept or lost, (agent, partner, t)
+
+
+def test_operator_update_gap_is_bounded(spread_run):
+    """eq. 6: someone returns about every T_h; the slack is the travel back."""
+    gap = spread_run.metrics["max_operator_update_gap_s"]
+    assert gap is not None and gap <= 60.0 + 150.0
