@@ -2,8 +2,8 @@
 
 Run by hand: ``.venv/bin/python bench/bench_sensing.py [--scans 200] [--repeat 5]``.
 Needs ``../shared/maps/cave_fingers.png`` (0.1 m/pixel, free iff grey >= 250,
-row 0 = bottom of the image).  Prints milliseconds per call (best of the
-repeats, to damp noise from other processes).
+row 0 = bottom of the image).  Prints milliseconds per call, wall and CPU
+time, best of the repeats (to damp noise from other processes).
 """
 
 import argparse
@@ -28,15 +28,17 @@ def load_cave(path: Path) -> Grid:
     return Grid(data, 0.1, (0.0, 0.0))
 
 
-def best_ms(fn, calls: int, repeat: int) -> float:
-    """Best-of-``repeat`` mean milliseconds per call of ``fn(i)`` over ``calls`` calls."""
-    best = float("inf")
+def best_ms(fn, calls: int, repeat: int) -> str:
+    """Mean milliseconds per call of ``fn(i)`` over ``calls`` calls, best of ``repeat`` runs:
+    wall time and this process's CPU time (the latter ignores other processes' load)."""
+    wall = cpu = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for i in range(calls):
             fn(i)
-        best = min(best, (time.perf_counter() - t0) / calls * 1e3)
-    return best
+        wall = min(wall, (time.perf_counter() - t0) / calls * 1e3)
+        cpu = min(cpu, (time.process_time() - c0) / calls * 1e3)
+    return f"{wall:.3f} ms/call wall, {cpu:.3f} ms/call CPU"
 
 
 def main() -> int:
@@ -62,7 +64,7 @@ def main() -> int:
     spots = truth.centers_of(free_cells[rng.integers(0, len(free_cells), args.scans)])
     seen = [int(np.count_nonzero(sensor.scan(tuple(p)).data != -1)) for p in spots]
     print(f"scan, 10 m at 0.1 m, {args.scans} random free spots: "
-          f"{best_ms(lambda i: sensor.scan(tuple(spots[i])), args.scans, args.repeat):.3f} ms/scan "
+          f"{best_ms(lambda i: sensor.scan(tuple(spots[i])), args.scans, args.repeat)} "
           f"(mean {np.mean(seen):.0f} cells observed)")
 
     # pairs of free cells up to 5 m apart, as the fleet's radio sees them
@@ -73,14 +75,14 @@ def main() -> int:
     b = a + np.stack([length * np.sin(angle), length * np.cos(angle)], axis=1).round().astype(int)
     b = np.clip(b, 0, np.array(truth.shape) - 1)
     print(f"line_of_sight_many, {args.pairs} pairs <= 5 m: "
-          f"{best_ms(lambda i: line_of_sight_many(occupied, a, b), 2000, args.repeat):.3f} ms/call")
+          f"{best_ms(lambda i: line_of_sight_many(occupied, a, b), 2000, args.repeat)}")
     model = LineOfSightModel(truth, 5.0)
     a_xy, b_xy = truth.centers_of(a), truth.centers_of(b)
     print(f"LineOfSightModel.linked_many, {args.pairs} pairs: "
-          f"{best_ms(lambda i: model.linked_many(a_xy, b_xy), 2000, args.repeat):.3f} ms/call")
+          f"{best_ms(lambda i: model.linked_many(a_xy, b_xy), 2000, args.repeat)}")
     names = {f"robot_{k}": tuple(a_xy[k]) for k in range(9)}
     print(f"LineOfSightModel.linked_pairs, 9 agents (36 pairs): "
-          f"{best_ms(lambda i: model.linked_pairs(names), 2000, args.repeat):.3f} ms/call")
+          f"{best_ms(lambda i: model.linked_pairs(names), 2000, args.repeat)}")
     return 0
 
 

@@ -54,3 +54,11 @@ def rooms_png(tmp_path: Path) -> Path:
 def rooms_world(rooms_png: Path):
     from flykites.world.model import load_world
     return load_world(str(rooms_png), image_resolution=0.1)
+
+
+@pytest.fixture(scope="module")
+def rooms_world_module(tmp_path_factory):
+    """The rooms world, once per test module (for tests sharing one long run)."""
+    from flykites.world.model import load_world
+    png = write_png(tmp_path_factory.mktemp("rooms") / "rooms.png", draw_rooms())
+    return load_world(str(png), image_resolution=0.1)

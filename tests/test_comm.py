@@ -203,3 +203,22 @@ def test_fit_path_loss_rejects_bad_samples():
         fit_path_loss([1.0, -2.0, 3.0], [0, 0, 0], [-40.0, -46.0, -50.0])
     assert isinstance(fit_path_loss([1.0, 2.0, 4.0], [0, 0, 0], [-40.0, -46.0, -52.0]),
                       PathLossParams)
+
+
+def test_long_segments_follow_the_same_rule():
+    # beyond the precomputed table (50 cells per axis) the segment is traced instead
+    rng = np.random.default_rng(5)
+    occ = np.zeros((160, 160), dtype=bool)
+    for _ in range(40):
+        a, b = tuple(rng.integers(0, 160, 2)), tuple(rng.integers(0, 160, 2))
+        walk = segment_cells(a, b)
+        inner = [tuple(c) for c in walk[1:-1]]
+        if not inner:
+            continue
+        occ[:] = False
+        occ[inner[rng.integers(len(inner))]] = True
+        assert not line_of_sight(occ, a, b) and not line_of_sight(occ, b, a)
+        occ[:] = True
+        occ[tuple(walk.T)] = False
+        assert line_of_sight(occ, a, b) and line_of_sight(occ, b, a)
+        assert count_walls(occ, a, b) == 0

@@ -20,12 +20,8 @@ def test_full_comm_is_deterministic(rooms_world):
 
 
 @pytest.fixture(scope="module")
-def spread_run(tmp_path_factory):
-    from conftest import draw_rooms, write_png
-    from flykites.world.model import load_world
-    png = write_png(tmp_path_factory.mktemp("w") / "rooms.png", draw_rooms())
-    world = load_world(str(png), image_resolution=0.1)
-    return run_mission(world, method="flykites", robots=3, seed=0, time_limit_s=1500)
+def spread_run(rooms_world_module):
+    return run_mission(rooms_world_module, method="flykites", robots=3, seed=0, time_limit_s=1500)
 
 
 def test_flykites_operator_ends_with_full_map(spread_run):

@@ -10,3 +10,4 @@ TaskNews[] tasks
 OperatorState[] operator
 RelayAssignment[] relays
 string meeting_with                  # "" = spontaneous exchange
+float64 heard_s                      # stamp of the newest data the sender holds from the receiver

@@ -33,8 +33,9 @@ consecutive samples that differ in both row and column the *corner* cell
 
 import math
 from abc import ABC, abstractmethod
+from functools import lru_cache
 from dataclasses import dataclass
-from typing import Dict, Optional, Sequence, Set, Tuple
+from typing import Dict, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -43,7 +44,9 @@ from .grid import FREE, Grid
 Point = Tuple[float, float]
 Cell = Tuple[int, int]
 
-_MAX_WALK_TABLE = 8_000_000   # entries of LineOfSightModel's walk table (int32) before it traces
+# Segments up to this many cells along each axis are read from a precomputed table
+# (5 m at 0.1 m cells, the paper's radio range); longer ones are traced.
+_TABLE_HALF = 50
 
 
 # --------------------------------------------------------------------------- segments
@@ -80,22 +83,51 @@ def segment_offsets(d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     return seq_r, seq_c
 
 
-def _segment_occupancy(occupied: np.ndarray, a_cells: np.ndarray, b_cells: np.ndarray) -> np.ndarray:
-    """Occupancy along the discrete segments a_cells[i] -> b_cells[i], bool (n, 2*m + 1).
+@lru_cache(maxsize=4)
+def _walk_table(width: int, half: int) -> np.ndarray:
+    """Flat-index offsets of every segment from (0, 0) to (dr, dc), |dr|, |dc| <= half.
 
-    ``a_cells``/``b_cells``: int (n, 2) [row, col]; layout as in
-    :func:`segment_offsets`.  Out-of-grid cells read as True.
+    Shape (2*half + 1, 2*half + 1, 2*half + 3), int32, read-only: entry
+    ``[dr + half, dc + half]`` lists the cells of the segment in the layout of
+    :func:`segment_offsets` as ``row * width + col`` offsets.  A constant of
+    ``(width, half)``, cached (about 4 MB for half = 50).
+    """
+    span = np.arange(-half, half + 1)
+    d = np.stack(np.meshgrid(span, span, indexing="ij"), axis=-1).reshape(-1, 2)
+    seq_r, seq_c = segment_offsets(d)
+    table = (seq_r * width + seq_c).astype(np.int32).reshape(len(span), len(span), -1)
+    table.setflags(write=False)
+    return table
+
+
+def _occupancy_inside(occupied: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`_segment_occupancy` for int64 (n, 2) ends that all lie inside the grid."""
+    w = occupied.shape[1]
+    flat = np.ascontiguousarray(occupied).reshape(-1)
+    d = b - a
+    base = (a[:, 0] * w + a[:, 1])[:, None]
+    if len(d) and np.abs(d).max() <= _TABLE_HALF:
+        d += _TABLE_HALF
+        return flat.take(_walk_table(w, _TABLE_HALF)[d[:, 0], d[:, 1]] + base)
+    seq_r, seq_c = segment_offsets(d)
+    return flat.take((seq_r * w + seq_c).astype(np.intp) + base)
+
+
+def _segment_occupancy(occupied: np.ndarray, a_cells: np.ndarray, b_cells: np.ndarray) -> np.ndarray:
+    """Occupancy along the discrete segments a_cells[i] -> b_cells[i], bool (n, k).
+
+    ``a_cells``/``b_cells``: int (n, 2) [row, col].  Along each row: the walk
+    in order (layout of :func:`segment_offsets`, possibly with its end repeated).
+    Out-of-grid cells read as True.
     """
     a = np.asarray(a_cells, dtype=np.int64).reshape(-1, 2)
     b = np.asarray(b_cells, dtype=np.int64).reshape(-1, 2)
-    seq_r, seq_c = segment_offsets(b - a)
     h, w = occupied.shape
     ends = np.concatenate([a, b])
     if (ends.min(axis=0) >= 0).all() and ends[:, 0].max() < h and ends[:, 1].max() < w:
         # a walk stays in the bounding box of its ends: no bounds checks needed
-        base = (a[:, 0] * w + a[:, 1]).astype(np.float64)[:, None]
-        idx = (seq_r * w + seq_c + base).astype(np.intp)
-        return np.ascontiguousarray(occupied).reshape(-1).take(idx)
+        return _occupancy_inside(occupied, a, b)
+    seq_r, seq_c = segment_offsets(b - a)
     rows = (seq_r + a[:, :1]).astype(np.intp)
     cols = (seq_c + a[:, 1:]).astype(np.intp)
     inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
@@ -238,39 +270,24 @@ class LineOfSightModel(LinkModel):
         self.threshold = 0.0
         self._reach = self.range_m * (1.0 + 1e-9)
         self._blocked = _blocking(truth)
-        self._blocked_flat = np.ascontiguousarray(self._blocked).reshape(-1)
-        # Every walk a pair in range can need, as flat index offsets from its first cell
-        # (the walk is translation invariant): one gather per query instead of tracing.
-        # Shape (2L+1, 2L+1, 2L+3), int32; about 4 MB for 5 m at 0.1 m cells.  Ranges
-        # too long for such a table trace each query instead.
-        self._half = int(math.ceil(self._reach / truth.resolution)) + 1
-        self._walks = None  # type: Optional[np.ndarray]
-        if (2 * self._half + 1) ** 3 <= _MAX_WALK_TABLE:
-            span = np.arange(-self._half, self._half + 1)
-            d = np.stack(np.meshgrid(span, span, indexing="ij"), axis=-1).reshape(-1, 2)
-            seq_r, seq_c = segment_offsets(d)
-            self._walks = (seq_r * truth.width + seq_c).astype(np.int32).reshape(
-                len(span), len(span), -1)
+        self._origin = np.asarray(truth.origin, dtype=float)
+        self._shape = np.asarray(truth.shape, dtype=np.int64)
 
     def quality_many(self, a_xy: np.ndarray, b_xy: np.ndarray) -> np.ndarray:
         a_xy = np.asarray(a_xy, dtype=float).reshape(-1, 2)
         b_xy = np.asarray(b_xy, dtype=float).reshape(-1, 2)
-        d = np.hypot(a_xy[:, 0] - b_xy[:, 0], a_xy[:, 1] - b_xy[:, 1])
-        q = np.zeros(len(d))
-        a = _cells_of(self.truth, a_xy)
-        b = _cells_of(self.truth, b_xy)
-        h, w = self.truth.shape
-        # an end outside the grid is occupied, so only pairs with both ends inside can link
-        ok = ((d <= self._reach) & (a.min(axis=1) >= 0) & (b.min(axis=1) >= 0)
-              & (a[:, 0] < h) & (b[:, 0] < h) & (a[:, 1] < w) & (b[:, 1] < w))
-        near = np.flatnonzero(ok)
+        n = len(a_xy)
+        diff = a_xy - b_xy
+        d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        q = np.zeros(n)
+        # cells [row, col] of both ends at once; an end outside the grid is occupied,
+        # so only pairs with both ends inside can link
+        cells = np.floor((np.concatenate([a_xy, b_xy]) - self._origin) / self.truth.resolution)
+        cells = cells[:, ::-1].astype(np.int64)
+        inside = ((cells >= 0) & (cells < self._shape)).all(axis=1)
+        near = np.flatnonzero((d <= self._reach) & inside[:n] & inside[n:])
         if len(near):
-            if self._walks is None:
-                los = line_of_sight_many(self._blocked, a[near], b[near])
-            else:
-                an, dn = a[near], b[near] - a[near] + self._half
-                idx = self._walks[dn[:, 0], dn[:, 1]] + (an[:, 0] * w + an[:, 1])[:, None]
-                los = ~self._blocked_flat.take(idx).any(axis=1)
+            los = ~_occupancy_inside(self._blocked, cells[near], cells[near + n]).any(axis=1)
             q[near[los]] = 1.0 - d[near[los]] / self._reach
         return q
 

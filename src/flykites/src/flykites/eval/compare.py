@@ -706,34 +706,36 @@ def plot_compare_latency(path: str, runs: Sequence[RunOutcome], methods: Sequenc
     cmap = plt.get_cmap("tab10")
     if not ids:
         ax.text(0.5, 0.5, "no tasks", ha="center", va="center", transform=ax.transAxes)
-    width = 0.8 / max(1, len(methods))
+    from matplotlib.patches import Patch
+    shown = [m for m in methods if per.get(m)]     # methods with at least one successful run
+    handles = []
+    width = 0.8 / max(1, len(shown))
     x = np.arange(len(ids), dtype=float)
-    for k, method in enumerate(methods):
-        med, lo, hi, miss = [], [], [], []
-        for tid in ids:
+    for k, method in enumerate(shown):
+        colour = cmap(methods.index(method) % 10)
+        pos, med, lo, hi, missing = [], [], [], [], []
+        for j, tid in enumerate(ids):
+            p = x[j] - 0.4 + width * (k + 0.5)
             vals = [v for v in per[method].get(tid, []) if v is not None]
             if vals:
+                pos.append(p)
                 med.append(float(np.median(vals)))
                 lo.append(med[-1] - min(vals))
                 hi.append(max(vals) - med[-1])
-                miss.append(False)
-            else:
-                med.append(0.0)
-                lo.append(0.0)
-                hi.append(0.0)
-                miss.append(tid in per[method])
-        pos = x - 0.4 + width * (k + 0.5)
-        ax.bar(pos, med, width, yerr=[lo, hi], color=cmap(k % 10), label=method, capsize=2,
-               error_kw={"lw": 0.8})
-        for p, m in zip(pos, miss):
-            if m:
-                ax.plot([p], [0], "x", color=cmap(k % 10), ms=8, mew=2)
+            elif tid in per[method]:
+                missing.append(p)
+        if pos:
+            ax.bar(pos, med, width, yerr=[lo, hi], color=colour, capsize=2, error_kw={"lw": 0.8})
+        handles.append(Patch(facecolor=colour, label=method))
+        if missing:
+            ax.plot(missing, [0.0] * len(missing), "x", color=colour, ms=8, mew=2, clip_on=False)
+    ax.set_ylim(bottom=0)
     ax.set_xticks(x)
     ax.set_xticklabels([f"task {i}" for i in ids])
     ax.set_ylabel("latency (completed - discovered) [s]")
     ax.set_title(title + ("  (x = not completed)" if ids else ""))
-    if ids:
-        ax.legend(fontsize=7)
+    if ids and handles:
+        ax.legend(handles=handles, fontsize=7)
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     fig.savefig(path)

@@ -115,7 +115,11 @@ def _write(path: str, text: str) -> str:
 def task_rows(tasks: Sequence[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:
     """Header and rows of the task table (times in s; "—" for null)."""
     def t(v: Any) -> str:
-        return "—" if v is None else (f"{v:.1f}" if isinstance(v, (int, float)) else str(v))
+        if v is None:
+            return "—"
+        if isinstance(v, float):
+            return f"{v:.1f}"
+        return str(v)
 
     head = ["Task", "Location [m]", "Priority", "Duration [s]", "Robot", "Discovered", "Received",
             "Confirmed", "Chain ready", "Completed", "Latency", "T1", "T2", "T3", "T4", "T5",

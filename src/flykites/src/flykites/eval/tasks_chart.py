@@ -15,7 +15,7 @@ operator's and the fleet's coverage share a twin axis.
 """
 
 import re
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -179,9 +179,13 @@ def plot_task_stages(path: str, result) -> None:
         twin.set_ylabel("reachable free area known [%]")
         lines, labels = twin.get_legend_handles_labels()
         handles += lines
+        # Bars above the curves: the bar axes drawn last, with a transparent background.
+        ax.set_zorder(twin.get_zorder() + 1)
+        ax.patch.set_visible(False)
     if not tasks:
         ax.text(0.5, 0.5, "no tasks", ha="center", va="center", transform=ax.transAxes, color="grey")
-    ax.legend(handles=handles, loc="upper left", fontsize=6, ncol=len(handles))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1 - 0.6 / len(rows)),
+              fontsize=7, ncol=len(handles), frameon=False)
     ax.set_title(f"{metrics.get('world', '')}: task stages and coverage ({metrics.get('method', '')})")
     fig.tight_layout()
     fig.savefig(path)

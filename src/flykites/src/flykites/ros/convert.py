@@ -236,7 +236,7 @@ def data_exchange_to_msg(data: DataExchange, resolution: float = 0.1,
         tasks=[task_news_to_msg(t) for t in data.tasks],
         operator=[] if data.operator is None else [operator_state_to_msg(data.operator)],
         relays=[relay_assignment_to_msg(r) for r in data.relays],
-        meeting_with=data.meeting_with)
+        meeting_with=data.meeting_with, heard_s=float(data.heard_s))
 
 
 def data_exchange_from_msg(msg: fm.DataExchange) -> DataExchange:
@@ -249,7 +249,7 @@ def data_exchange_from_msg(msg: fm.DataExchange) -> DataExchange:
         tasks=tuple(task_news_from_msg(t) for t in msg.tasks),
         operator=operator_state_from_msg(msg.operator[0]) if msg.operator else None,
         relays=tuple(relay_assignment_from_msg(r) for r in msg.relays),
-        meeting_with=msg.meeting_with)
+        meeting_with=msg.meeting_with, heard_s=float(msg.heard_s))
 
 
 def meeting_agreement_to_msg(agreement: MeetingAgreement) -> fm.MeetingAgreement:

@@ -55,6 +55,8 @@ from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+from ortools.sat.python import cp_model
 
 _LOG = logging.getLogger(__name__)
 
@@ -64,6 +66,7 @@ TIME_TOL_S = 2e-3   # slack allowed by check_plan for the tick rounding
 FRONTIER = "frontier"
 FIXED = "fixed"
 MEET = "meet"
+_START = "start"     # internal: the start (and end) node of a CP-SAT circuit
 
 
 @dataclass(frozen=True)
@@ -158,7 +161,7 @@ class MeetingPlan:
 
 @dataclass(frozen=True)
 class _Stop:
-    kind: str   # FRONTIER, FIXED or MEET
+    kind: str   # FRONTIER, FIXED, MEET (or _START inside the exact model)
     node: int
     ref: int    # index of the FixedEvent for FIXED, else -1
 
@@ -506,6 +509,7 @@ def _mutual_windows(inst: _Inst) -> Tuple[Dict[int, Tuple[float, float]], Dict[i
 
 _MEET_TIME_WEIGHT = 2        # cost per tick of a later meeting (travel costs 1 per tick)
 _ROUTING_SOLUTION_LIMIT = 200
+_MIN_CALL_S = 0.005          # least wall time given to one routing call
 # deterministic first solution; when it fails, the route without frontiers is the start
 _FIRST_SOLUTION = "PARALLEL_CHEAPEST_INSERTION"
 
@@ -539,8 +543,6 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
     (or after a solution limit): the result is deterministic unless the
     wall-time cap is hit.
     """
-    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
-
     seed = _seed_route(inst, r, meet_windows)
     if seed is None:
         return None                  # not even a route without frontiers
@@ -593,9 +595,9 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
             meet_idx.append(idx)
     routing.AddDisjunction(meet_idx)                        # exactly one meeting node (no penalty)
     slv = routing.solver()
-    for k in range(len(fixed_idx) - 1):                     # confirmed events keep their order
-        dwell = int(svc[manager.IndexToNode(fixed_idx[k])])
-        slv.Add(tdim.CumulVar(fixed_idx[k + 1]) >= tdim.CumulVar(fixed_idx[k]) + dwell)
+    for a, b in zip(fixed_idx[:-1], fixed_idx[1:]):         # confirmed events keep their order
+        gap = int(transit[manager.IndexToNode(a), manager.IndexToNode(b)])
+        slv.Add(tdim.CumulVar(b) >= tdim.CumulVar(a) + gap)
 
     params = pywrapcp.DefaultRoutingSearchParameters()
     if _FIRST_SOLUTION:
@@ -620,7 +622,11 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
 
 
 def _fix_order(stops: List[_Stop]) -> List[_Stop]:
-    """Confirmed events listed in their own order (they may only swap when simultaneous)."""
+    """Confirmed events listed in their own order.
+
+    The models order them by time (dwell plus travel), so two can only come
+    out swapped when they are at zero distance and at the same time.
+    """
     pos = [k for k, s in enumerate(stops) if s.kind == FIXED]
     evs = sorted((stops[k] for k in pos), key=lambda s: s.ref)
     out = list(stops)
@@ -643,7 +649,10 @@ def _two_stage(inst: _Inst, first: int, relaxed: bool, deadline_wall: float, cal
         win_a = {c: w for c, w in windows[first].items() if c not in excluded}
         if not win_a:
             break
-        cap = max(1e-3, (deadline_wall - time.perf_counter()) / max(calls_left, 1))
+        left = deadline_wall - time.perf_counter()
+        if left <= 0:
+            break
+        cap = max(_MIN_CALL_S, left / max(calls_left, 1))
         stops_a = _route_one(inst, first, _useful_frontiers(inst, first, win_a), win_a, cap)
         calls_left = max(calls_left - 1, 1)
         if stops_a is None:
@@ -663,7 +672,10 @@ def _two_stage(inst: _Inst, first: int, relaxed: bool, deadline_wall: float, cal
                 continue
             taken = {s.node for s in sa if s.kind == FRONTIER}
             free = [f for f in _useful_frontiers(inst, second, win_b) if f not in taken]
-            cap = max(1e-3, (deadline_wall - time.perf_counter()) / max(calls_left, 1))
+            left = deadline_wall - time.perf_counter()
+            if left <= 0:
+                break
+            cap = max(_MIN_CALL_S, left / max(calls_left, 1))
             stops_b = _route_one(inst, second, free, win_b, cap)
             calls_left = max(calls_left - 1, 1)
             if stops_b is None:
@@ -721,8 +733,6 @@ def solve_tsptw(problem: MeetingProblem, time_cap_s: float = 0.05) -> MeetingPla
 
 def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[Optional[MeetingPlan], str]:
     """Exact model; returns (plan or None, CP-SAT status name of the first phase)."""
-    from ortools.sat.python import cp_model
-
     t_end = time.perf_counter() + time_cap_s
     tk = _ticks_for(inst)
     H = _horizon(inst, tk)
@@ -742,7 +752,7 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
     for r in (0, 1):
         fr = _useful_frontiers(inst, r, windows[r])
         # model node 0 is the start and the end of the route
-        stops = ([_Stop(MEET, inst.start[r], -2)] + [_Stop(FRONTIER, f, -1) for f in fr]
+        stops = ([_Stop(_START, inst.start[r], -1)] + [_Stop(FRONTIER, f, -1) for f in fr]
                  + [_Stop(FIXED, e.node, k) for k, e in enumerate(inst.fixed[r])]
                  + [_Stop(MEET, c, -1) for c in cands])
         stops_all[r] = stops
@@ -762,7 +772,7 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
                 w_lo, w_hi = tk.window(*windows[r][s.node])
                 lo[u], hi[u] = max(lb, w_lo), min(ub, w_hi)
             lo[u] = max(lo[u], lo[0] + int(dist[0, u]))
-        events = [u for u in range(1, n) if stops[u].kind != FRONTIER]
+        events = [u for u in range(1, n) if stops[u].kind in (FIXED, MEET)]
         for u in range(1, n):       # a frontier must leave time to reach a later event
             if stops[u].kind == FRONTIER:
                 hi[u] = max([hi[v] - int(dist[u, v]) for v in events if lo[v] <= hi[v]] + [-1])
@@ -772,7 +782,7 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
         arcs = []
         for u in range(n):
             su = stops[u]
-            if u > 0 and su.kind != FIXED:              # optional node: a self-loop skips it
+            if su.kind in (FRONTIER, MEET):            # optional node: a self-loop skips it
                 skip = model.NewBoolVar(f"skip{r}_{u}")
                 arcs.append((u, u, skip))
                 if lo[u] > hi[u]:
@@ -784,12 +794,12 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
                     visit[r][su.node] = skip.Not()
             for v in range(n):
                 sv = stops[v]
-                if v == u or (u > 0 and su.kind == MEET and sv.kind == MEET and v > 0):
+                if v == u or (su.kind == MEET and sv.kind == MEET):
                     continue                            # meeting copies exclude each other
                 if su.kind == FIXED and sv.kind == FIXED and sv.ref < su.ref:
                     continue                            # confirmed events keep their order
                 if v == 0:                              # back to node 0 = end of the route
-                    if u > 0 and su.kind != FRONTIER:   # frontiers only before the last event
+                    if su.kind in (FIXED, MEET):        # frontiers only before the last event
                         arcs.append((u, 0, model.NewBoolVar(f"x{r}_{u}_0")))
                     continue
                 dt = int(dist[u, v])
