@@ -51,6 +51,8 @@ def main() -> None:
         apx = solve_tsptw(p)
         ms_apx.append((time.perf_counter() - t) * 1e3)
         ratio.append(apx.reward / exact.reward if exact.reward > 0 else 1.0)
+    if not ms_mip:
+        return
     print(_summary("mip 5 frontiers", ms_mip))
     print(_summary("tsptw 5 frontiers", ms_apx),
           f" reward tsptw/mip mean={np.mean(ratio):.3f} min={np.min(ratio):.3f}")

@@ -204,3 +204,18 @@ def test_scan_on_the_cave_map():
         grown = ndimage.binary_dilation(seen == FREE, structure=np.ones((3, 3), bool))
         assert not np.any(grown & (grid.data == OCCUPIED) & (seen == UNKNOWN)
                           & _disc(grid, (r, c), 100))
+
+
+def test_sensor_sees_matches_visible_from():
+    rng = np.random.default_rng(9)
+    grid = _random_caves(9, shape=(80, 80))
+    sensor = RangeSensor(grid, 3.0)
+    free = np.argwhere(grid.data == FREE)
+    points = grid.centers_of(free[rng.choice(len(free), 200, replace=False)])
+    points = np.concatenate([points, [[-0.5, 1.0], [9.0, 9.0]]])      # two outside the map
+    for r, c in free[rng.choice(len(free), 5, replace=False)]:
+        xy = grid.center_of((r, c))
+        got = sensor.sees(xy, points)
+        assert np.array_equal(got, visible_from(grid, xy, points, 3.0))
+        assert not got[-2:].any()
+        assert got.any()

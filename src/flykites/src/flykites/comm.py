@@ -17,9 +17,9 @@ The discrete segment
 All geometry is on grid cells ``(row, col)``.  The *discrete segment* between
 cells ``a`` and ``b`` is a 4-connected walk: with ``n = max(|dr|, |dc|)``, the
 samples ``a + k/n (b - a)`` for ``k = 0..n`` are rounded to the nearest cell
-(halves round up, computed in exact integer arithmetic), and between two
-consecutive samples that differ in both row and column the *corner* cell
-``(max row, column of the lower-row sample)`` is inserted.  Consequences:
+(halves round up; computed exactly), and between two consecutive samples
+that differ in both row and column the *corner* cell ``(max row, column of
+the lower-row sample)`` is inserted.  Consequences:
 
 * both endpoints are part of the segment (``a`` or ``b`` occupied means no line
   of sight);
@@ -29,12 +29,16 @@ consecutive samples that differ in both row and column the *corner* cell
 * being 4-connected, it cannot slip diagonally between two obstacle cells that
   touch at a corner: any 8-connected wall blocks it;
 * cells outside the grid count as occupied.
+
+Segments of up to 50 cells per axis (the paper's 5 m at 0.1 m) are read from a
+table of flat-index offsets built once per grid width (cached, ~4 MB), so a
+query for all pairs of a fleet is a few array operations.
 """
 
 import math
 from abc import ABC, abstractmethod
-from functools import lru_cache
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Dict, Sequence, Set, Tuple
 
 import numpy as np
@@ -107,8 +111,11 @@ def _occupancy_inside(occupied: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.
     d = b - a
     base = (a[:, 0] * w + a[:, 1])[:, None]
     if len(d) and np.abs(d).max() <= _TABLE_HALF:
-        d += _TABLE_HALF
-        return flat.take(_walk_table(w, _TABLE_HALF)[d[:, 0], d[:, 1]] + base)
+        table = _walk_table(w, _TABLE_HALF)
+        row = (d[:, 0] + _TABLE_HALF) * table.shape[1] + (d[:, 1] + _TABLE_HALF)
+        walks = table.reshape(-1, table.shape[2]).take(row, axis=0)
+        walks += base
+        return flat.take(walks)
     seq_r, seq_c = segment_offsets(d)
     return flat.take((seq_r * w + seq_c).astype(np.intp) + base)
 

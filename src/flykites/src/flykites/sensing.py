@@ -254,6 +254,11 @@ class RangeSensor:
         return MapPatch(r0, c0, values[a:a + (r1 - r0), b:b + (c1 - c0)])
 
 
+    def sees(self, xy: Point, points: Sequence[Point]) -> np.ndarray:
+        """:func:`visible_from` with this sensor's truth and range, reusing its obstacle map."""
+        return _visible(self.truth, self._blocked, self._half, xy, points, self.range_m)
+
+
 def visible_from(truth: Grid, xy: Point, points: Sequence[Point], range_m: float) -> np.ndarray:
     """Which world points (metres, (n, 2)) a sensor at ``xy`` sees, bool (n,).
 
@@ -261,16 +266,26 @@ def visible_from(truth: Grid, xy: Point, points: Sequence[Point], range_m: float
     :func:`flykites.comm.line_of_sight` between the two cells on the truth
     (both cells free).  Used to detect task locations.
     """
+    return _visible(truth, truth.data != FREE, 0, xy, points, range_m)
+
+
+def _visible(truth: Grid, blocked: np.ndarray, pad: int, xy: Point, points: Sequence[Point],
+             range_m: float) -> np.ndarray:
+    """:func:`visible_from` on ``blocked``, the truth's obstacles padded by ``pad`` cells."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     if len(pts) == 0:
         return np.zeros(0, dtype=bool)
-    near = np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1]) <= range_m
-    out = np.zeros(len(pts), dtype=bool)
-    idx = np.flatnonzero(near)
+    out = np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1]) <= range_m
+    idx = np.flatnonzero(out)
     if len(idx):
         res, (ox, oy) = truth.resolution, truth.origin
         cells = np.stack([np.floor((pts[idx, 1] - oy) / res), np.floor((pts[idx, 0] - ox) / res)],
                          axis=1).astype(np.int64)
+        h, w = truth.shape
+        inside = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
         src = np.asarray(truth.cell_of(xy), dtype=np.int64)
-        out[idx] = line_of_sight_many(truth.data != FREE, np.broadcast_to(src, cells.shape), cells)
+        if not truth.inside((int(src[0]), int(src[1]))):
+            inside[:] = False
+        out[idx] = inside & line_of_sight_many(blocked, np.broadcast_to(src + pad, cells.shape),
+                                                cells + pad)
     return out

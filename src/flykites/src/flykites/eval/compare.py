@@ -424,8 +424,9 @@ def _cached_metrics(run_dir: str, key: str) -> Optional[Dict[str, Any]]:
 
 
 def _execute(jobs: List[Tuple[RunOutcome, Dict[str, Any]]], workers: int):
-    """Yield (outcome, reply) as runs finish.  A worker process that dies
-    (e.g. killed for memory) fails its run only."""
+    """Yield (outcome, reply) as runs finish.  An exception inside a run is
+    caught by :func:`run_one`; a worker process that dies (e.g. killed for
+    memory) breaks the pool, which fails the runs not yet finished."""
     if not jobs:
         return
     if workers == 0:

@@ -510,26 +510,26 @@ def _mutual_windows(inst: _Inst) -> Tuple[Dict[int, Tuple[float, float]], Dict[i
 _MEET_TIME_WEIGHT = 2        # cost per tick of a later meeting (travel costs 1 per tick)
 _ROUTING_SOLUTION_LIMIT = 200
 _MIN_CALL_S = 0.005          # least wall time given to one routing call
-# deterministic first solution; when it fails, the route without frontiers is the start
+# deterministic first solution; see _route_one for the other starts
 _FIRST_SOLUTION = "PARALLEL_CHEAPEST_INSERTION"
 
 
-def _seed_route(inst: _Inst, r: int, meet_windows: Dict[int, Tuple[float, float]]) -> Optional[List[_Stop]]:
-    """Robot ``r``'s route without frontiers meeting earliest in ``meet_windows``; None if none."""
+def _seed_routes(inst: _Inst, r: int, meet_windows: Dict[int, Tuple[float, float]]) -> List[List[_Stop]]:
+    """Robot ``r``'s routes without frontiers, one per meeting node of ``meet_windows``
+    that it can make (its earliest meeting position), earliest meeting first."""
     A, B = _meet_tables(inst, r)
-    best: Optional[Tuple[float, int, int]] = None
+    found: List[Tuple[float, int, int]] = []
     for ci, c in enumerate(inst.meet_nodes):
         if c not in meet_windows:
             continue
         lo, hi = meet_windows[c]
         for k in range(A.shape[0]):
             m = max(A[k, ci], lo, inst.lb)
-            if m <= min(B[k, ci], hi, inst.deadline) and (best is None or m < best[0]):
-                best = (m, k, c)
-    if best is None:
-        return None
+            if m <= min(B[k, ci], hi, inst.deadline):
+                found.append((m, ci, k))
+                break
     events = [_Stop(FIXED, e.node, k) for k, e in enumerate(inst.fixed[r])]
-    return events[:best[1]] + [_Stop(MEET, best[2], -1)] + events[best[1]:]
+    return [events[:k] + [_Stop(MEET, inst.meet_nodes[ci], -1)] + events[k:] for _, ci, k in sorted(found)]
 
 
 def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict[int, Tuple[float, float]],
@@ -538,20 +538,21 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
 
     ``meet_windows[c]`` is the (earliest, latest) meeting start at node ``c``
     in seconds.  Dropping a frontier costs more than any travel or meeting
-    time, so reward comes first.  The first solution is a parallel cheapest
-    insertion, improved by greedy descent, which stops at a local optimum
-    (or after a solution limit): the result is deterministic unless the
-    wall-time cap is hit.
+    time, so reward comes first; a later meeting costs ``_MEET_TIME_WEIGHT``
+    per tick, travel 1.  The first solution is a parallel cheapest insertion,
+    improved by greedy descent, which stops at a local optimum (or at the
+    solution limit): the result is deterministic unless the wall-time cap
+    ``time_cap_s`` is hit, which normal calls (1-3 ms) never do.  Returns
+    the stops in visiting order, or None if no route was found.
     """
-    seed = _seed_route(inst, r, meet_windows)
-    if seed is None:
-        return None                  # not even a route without frontiers
     tk = _ticks_for(inst)
     H = _horizon(inst, tk)
     wins = {c: tk.window(lo, hi) for c, (lo, hi) in meet_windows.items()}
     wins = {c: w for c, w in wins.items() if w[0] <= w[1]}
-    if seed[[x.kind for x in seed].index(MEET)].node not in wins:
-        return None
+    seeds = [sd for sd in _seed_routes(inst, r, meet_windows)
+             if next(x.node for x in sd if x.kind == MEET) in wins]
+    if not seeds:
+        return None                  # not even a route without frontiers
     stops = ([_Stop(FRONTIER, f, -1) for f in frontiers]
              + [_Stop(FIXED, e.node, k) for k, e in enumerate(inst.fixed[r])]
              + [_Stop(MEET, c, -1) for c in wins])
@@ -600,20 +601,34 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
         slv.Add(tdim.CumulVar(b) >= tdim.CumulVar(a) + gap)
 
     params = pywrapcp.DefaultRoutingSearchParameters()
-    if _FIRST_SOLUTION:
-        params.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, _FIRST_SOLUTION)
+    params.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, _FIRST_SOLUTION)
     params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT
     params.solution_limit = _ROUTING_SOLUTION_LIMIT
     params.time_limit.FromMilliseconds(max(1, int(time_cap_s * 1e3)))
     routing.CloseModelWithParameters(params)
-    sol = routing.SolveWithParameters(params) if _FIRST_SOLUTION else None
-    if sol is None:                  # start the local search from the route without frontiers
-        where = {(s.kind, s.node, s.ref): manager.NodeToIndex(k + 2) for k, s in enumerate(stops)}
-        start = routing.ReadAssignmentFromRoutes([[where[(s.kind, s.node, s.ref)] for s in seed]], True)
-        if start is not None:
-            sol = routing.SolveFromAssignmentWithParameters(start, params)
-    if sol is None:
-        return None
+    where = {(s.kind, s.node, s.ref): manager.NodeToIndex(k + 2) for k, s in enumerate(stops)}
+    best, best_cost = None, None
+    # The insertion heuristic settles on the cheapest meeting node first and
+    # greedy descent cannot trade it for a farther one; a meeting node that
+    # is also a frontier is the typical loss, so the search also starts from
+    # those nodes' routes without frontiers (and from the earliest one when
+    # the heuristic finds nothing).
+    frontier_set = set(frontiers)
+    for seed in [None] + seeds:
+        if seed is None:
+            sol = routing.SolveWithParameters(params)
+        else:
+            if best is not None and next(x.node for x in seed if x.kind == MEET) not in frontier_set:
+                continue
+            init = routing.ReadAssignmentFromRoutes([[where[(x.kind, x.node, x.ref)] for x in seed]], True)
+            sol = routing.SolveFromAssignmentWithParameters(init, params) if init is not None else None
+        if sol is not None and (best_cost is None or sol.ObjectiveValue() < best_cost):
+            best, best_cost = _read_route(routing, manager, sol, stops), sol.ObjectiveValue()
+    return best
+
+
+def _read_route(routing, manager, sol, stops: List[_Stop]) -> List[_Stop]:
+    """The stops of the routing solution, in order."""
     out, idx = [], sol.Value(routing.NextVar(routing.Start(0)))
     while not routing.IsEnd(idx):
         out.append(stops[manager.IndexToNode(idx) - 2])
@@ -698,10 +713,14 @@ def solve_tsptw(problem: MeetingProblem, time_cap_s: float = 0.05) -> MeetingPla
     nodes, each with the window the other robot allows there.  Robot ``j`` is
     then routed to that node with the frontiers left, arriving no earlier
     than ``i`` and no later than ``i`` can wait.  The same is done with ``j``
-    first, and the better of the two plans and the frontier-less fallback is
-    kept.  If the second robot cannot make it, the next-best meeting node is
-    tried.  ``time_cap_s`` bounds the whole call (each OR-tools call gets a
-    share; normal calls end well before by the solution limit).
+    first, and the best of the two plans and the frontier-less fallback is
+    kept (the second order is skipped when the first takes every frontier at
+    the earliest allowed meeting).  If the second robot cannot make it, the
+    first one's later frontiers are dropped, then the next-best meeting node
+    is tried.  ``time_cap_s`` is a soft budget for the whole call: each
+    OR-tools call gets its share of what is left (at least ``_MIN_CALL_S``)
+    and no call starts once it is spent; typical calls stop earlier, by the
+    solution limit, so the result is deterministic.
     """
     t_start = time.perf_counter()
     inst = _prepare(problem)
@@ -1002,7 +1021,8 @@ def check_plan(problem: MeetingProblem, plan: MeetingPlan) -> List[str]:
             if not math.isfinite(dt):
                 out.append(f"robot {name}: stop {k} (node {v}) is unreachable from node {node}")
             elif not (a >= t + dt - tol):
-                out.append(f"robot {name}: arrives at node {v} at {a:.3f} s, before {t + dt:.3f} s is possible")
+                out.append(f"robot {name}: arrives at node {v} at {a:.3f} s, "
+                           f"before {t + dt:.3f} s is possible")
             if kd == FIXED:
                 if e < len(events):
                     ev = events[e]
