@@ -185,7 +185,7 @@ def test_deadline_limits_the_frontiers(solver):
         assert plan.feasible and check_plan(p, plan) == []
         assert plan.meet_time_s <= p.deadline_s + 1e-3
         assert plan.reward == pytest.approx(reward)
-    plan = plan_meeting(at_frontier, solver)
+    plan = plan_meeting(at_frontier, solver, CAP_MIP if solver == "mip" else CAP_TSPTW)
     assert plan.meet_node == 1 and plan.meet_time_s == pytest.approx(140.0)
 
 

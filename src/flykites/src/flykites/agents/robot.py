@@ -339,9 +339,8 @@ class FlyKitesRobot:
         """Steps (I)-(III) of a meeting, on the planner's side (eq. 5, eq. 6)."""
         partner = hs.partner
         now = self.now
-        frontiers = self.knowledge.frontiers(now)
         nav = self.knowledge.nav(now, force=True)
-        frontiers = self.knowledge.frontiers(now)
+        frontiers = self._reachable(self.knowledge.frontiers(now), nav)
         mine = [e for e in self.plan if e is not hs.event and e.kind in ("meet", "return")]
         theirs_state = self.states.get(partner)
         theirs = [e for e in (theirs_state.plan if theirs_state else ())
@@ -403,6 +402,15 @@ class FlyKitesRobot:
         if not any(e.kind == "return" for e in self.plan):
             last = max([e.time_s for e in self.plan] + [self.now])
             self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), last + 1.0))
+
+    def _reachable(self, frontiers, nav):
+        """Frontiers whose goal can be reached from here on our map: the
+        others (behind a gap narrower than the robot) do not keep us exploring."""
+        field = nav.field(self.here)
+        if field is None or not frontiers:
+            return []
+        dist = field.distances_to(np.array([f.goal for f in frontiers], dtype=float))
+        return [f for f, d in zip(frontiers, dist) if math.isfinite(d)]
 
     def _missed(self, ev: PlanEvent) -> None:
         """The partner did not come within the wait limit: go on, retry later
@@ -491,7 +499,7 @@ class FlyKitesRobot:
         if target is not None:
             self.heading_to = ev
             self._go(target, actions)
-        elif not frontiers and not self.finished:
+        elif not self.finished and not self._reachable(frontiers, nav):
             self.finished = True
             self._plan_final_return()
 
