@@ -23,11 +23,12 @@ flykites:
   frontier_cluster_m: 3.0    # long frontiers are split into pieces of this length [m]
   max_plan_frontiers: 8      # frontiers considered by one meeting plan [-]
   meeting_solver: tsptw      # tsptw (two TSPTW in sequence) or mip (exact CP-SAT)
-  planner_time_cap_s: 0.05   # wall-time cap of one meeting-planner call [s]
+  planner_time_cap_s: 2.0    # safety cap of one meeting-planner call [s]; never hit normally, so runs stay reproducible
   min_meeting_gap_s: 20.0    # shortest time between two meetings of a pair [s]
   meeting_wait_s: 40.0       # wait limit for a partner that does not come [s]
   nav_slack: 1.15            # safety factor on travel-time estimates [-]
   # operator and tasks
   operator_interaction_s: 10.0   # T2: scripted operator's time to confirm a task [s]
+  max_relay_fraction: 0.5    # the operator walks along a chain that would take more than this share of the free robots [-]
   operator_step_m: 12.0      # how far the operator walks toward the fleet per update [m]
   task_visibility_m: 10.0    # a task is discovered when seen within this range [m]

@@ -15,6 +15,8 @@ add_message_files(FILES
   RadioPacket.msg
   Neighbours.msg
   MissionStatus.msg
+  TaskDetection.msg
+  AgentEvent.msg
 )
 
 add_service_files(FILES

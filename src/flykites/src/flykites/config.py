@@ -40,13 +40,18 @@ class Config:
     frontier_cluster_m: float = 3.0      # long frontiers are split into pieces of about this length
     max_plan_frontiers: int = 8          # frontiers considered by one meeting plan (the best by gain/cost)
     meeting_solver: str = "tsptw"        # "tsptw" (two TSPTW in sequence, default) or "mip" (exact CP-SAT)
-    planner_time_cap_s: float = 0.05     # wall-time cap of one meeting-planner call
+    planner_time_cap_s: float = 2.0      # safety cap of one meeting-planner call; calls stop by
+                                         # themselves in ~15 ms, and a cap that is never hit keeps
+                                         # runs reproducible bit for bit (a hit cap depends on load)
     min_meeting_gap_s: float = 20.0      # shortest useful time between two meetings of a pair
     meeting_wait_s: float = 40.0         # wait limit for a partner that does not show up
     nav_slack: float = 1.15              # travel-time estimates are multiplied by this for safety
 
     # --- operator and tasks ---
     operator_interaction_s: float = 10.0  # T2: scripted operator's time to confirm a task
+    max_relay_fraction: float = 0.5      # III-B3 (I): the operator walks along the chain when a task
+                                         # would take more than this share of the free robots, so
+                                         # more robots keep exploring (the paper moves it when L_k > N-1)
     operator_step_m: float = 12.0        # III-B3 (II): how far the operator walks toward the fleet per update
     task_visibility_m: float = 10.0      # a task is discovered when seen within sensor range
 
@@ -54,7 +59,7 @@ class Config:
                  lines: Optional[Dict[Any, int]] = None) -> "Config":
         """Check ranges; raise :class:`InputError` naming the field (and line)."""
         positive = [f.name for f in fields(self)
-                    if f.name not in ("coverage_goal", "meeting_solver", "nav_slack")]
+                    if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction")]
         for name in positive:
             value = getattr(self, name)
             if not value > 0:
@@ -64,6 +69,9 @@ class Config:
         if not 0.0 < self.coverage_goal <= 1.0:
             raise InputError(source, "must be in (0, 1]", field="coverage_goal",
                              line=line_of(lines or {}, ("coverage_goal",)) if lines else None)
+        if not 0.0 < self.max_relay_fraction <= 1.0:
+            raise InputError(source, "must be in (0, 1]", field="max_relay_fraction",
+                             line=line_of(lines or {}, ("max_relay_fraction",)) if lines else None)
         if self.nav_slack < 1.0:
             raise InputError(source, "must be >= 1", field="nav_slack",
                              line=line_of(lines or {}, ("nav_slack",)) if lines else None)

@@ -16,6 +16,7 @@ Conventions: maps are int8 arrays of shape (H, W) with -1 unknown, 0 free,
 
 import math
 from collections import OrderedDict
+from functools import lru_cache
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -118,9 +119,70 @@ def _segment_samples(r0: np.ndarray, c0: np.ndarray, r1: np.ndarray,
     return starts, rows, cols
 
 
+# Segments up to this many cells along each axis are read from a table of flat-index
+# offsets (covers the snap radius and the direct hops of :class:`NavGraph` at 0.1 m).
+_TABLE_HALF = 32
+
+
+@lru_cache(maxsize=4)
+def _segment_table(width: int, half: int) -> np.ndarray:
+    """Flat-index offsets of the samples of every segment (0, 0) -> (dr, dc), |dr|, |dc| <= half.
+
+    Shape ``(2*half + 1, 2*half + 1, 2*half + 1)``, int64, read-only: entry
+    ``[dr + half, dc + half, k]`` is ``row * width + col`` of sample k of
+    :func:`_segment_samples` (samples past the end repeat the end cell, which
+    changes no "all clear" test).  A constant of ``(width, half)``, cached.
+    """
+    span = np.arange(-half, half + 1, dtype=np.int64)
+    dr, dc = [g.ravel() for g in np.meshgrid(span, span, indexing="ij")]
+    n = np.maximum(np.maximum(np.abs(dr), np.abs(dc)), 1)[:, None]
+    k = np.minimum(np.arange(2 * half + 1, dtype=np.int64)[None, :], n)
+    # the same exact rounding as _segment_samples (translation invariant)
+    rows = (2 * k * dr[:, None] + n) // (2 * n)
+    cols = (2 * k * dc[:, None] + n) // (2 * n)
+    table = (rows * width + cols).reshape(span.size, span.size, -1)
+    table.setflags(write=False)
+    return table
+
+
 def _segments_clear(mask: np.ndarray, r0: np.ndarray, c0: np.ndarray, r1: np.ndarray,
                     c1: np.ndarray) -> np.ndarray:
-    """Whether every fine cell of each segment lies inside ``mask`` and is True; (m,) bool."""
+    """Whether every fine cell of each segment lies inside ``mask`` and is True; (m,) bool.
+
+    Short segments with both ends inside the mask (a segment stays in the
+    bounding box of its ends) are read from :func:`_segment_table`; the others
+    are traced by :func:`_segment_samples`.  Both give the same cells.
+    """
+    r0 = np.asarray(r0, dtype=np.int64).ravel()
+    if r0.size == 0:
+        return np.zeros(0, dtype=bool)
+    c0 = np.asarray(c0, dtype=np.int64).ravel()
+    r1 = np.asarray(r1, dtype=np.int64).ravel()
+    c1 = np.asarray(c1, dtype=np.int64).ravel()
+    h, w = mask.shape
+    dr, dc = r1 - r0, c1 - c0
+    steps = int(max(np.abs(dr).max(), np.abs(dc).max()))
+    if steps <= _TABLE_HALF and min(r0.min(), r1.min(), c0.min(), c1.min()) >= 0 \
+            and max(r0.max(), r1.max()) < h and max(c0.max(), c1.max()) < w:
+        return _segments_clear_table(mask, r0, c0, dr, dc, steps)
+    return _segments_clear_traced(mask, r0, c0, r1, c1)
+
+
+def _segments_clear_table(mask: np.ndarray, r0: np.ndarray, c0: np.ndarray, dr: np.ndarray,
+                          dc: np.ndarray, steps: int) -> np.ndarray:
+    """:func:`_segments_clear` for segments inside the mask of at most ``steps`` <= _TABLE_HALF steps."""
+    h, w = mask.shape
+    half = _TABLE_HALF
+    table = _segment_table(w, half)
+    side = 2 * half + 1
+    walks = table.reshape(side * side, side)[(dr + half) * side + (dc + half), :steps + 1]
+    walks += (r0 * w + c0)[:, None]
+    return np.ascontiguousarray(mask).reshape(-1).take(walks).all(axis=1)
+
+
+def _segments_clear_traced(mask: np.ndarray, r0: np.ndarray, c0: np.ndarray, r1: np.ndarray,
+                           c1: np.ndarray) -> np.ndarray:
+    """:func:`_segments_clear` by tracing every sample (any length, ends anywhere)."""
     r0 = np.asarray(r0, dtype=np.int64).ravel()
     if r0.size == 0:
         return np.zeros(0, dtype=bool)
@@ -196,6 +258,9 @@ class NavGraph:
             not traversable.
         stride: lattice spacing in cells (1 = the plain 8-connected fine grid).
         cache_size: number of single-source fields kept (LRU, keyed by node).
+        cache_mb: memory bound of those fields (MiB; a field is 12 bytes per
+            node): on large maps fewer than ``cache_size`` are kept, so that a
+            fleet of robots, each with its own graph, stays within memory.
         direct_m: two points at most this far apart (m) whose straight segment
             is traversable are joined directly, bypassing the lattice (removes
             the lattice detour on short hops).
@@ -210,7 +275,7 @@ class NavGraph:
 
     def __init__(self, map_data: np.ndarray, resolution: float, origin: Point,
                  radius_m: float, stride: int = 3, cache_size: int = 32,
-                 direct_m: float = 3.0) -> None:
+                 direct_m: float = 3.0, cache_mb: float = 8.0) -> None:
         if stride < 1:
             raise ValueError(f"stride must be >= 1, got {stride!r}")
         self.resolution = float(resolution)
@@ -219,12 +284,16 @@ class NavGraph:
         self.stride = int(stride)
         self.offset = self.stride // 2
         self.direct_m = float(direct_m)
-        self.cache_size = int(cache_size)
         self.trav = traversable(map_data, self.radius_m / self.resolution)
         # node -> (limit_m, distances (n,), predecessors (n,) or None until a path is needed)
         self._cache: "OrderedDict[int, CacheEntry]" = OrderedDict()
+        # (x, y, max_m) -> (node, leg): snapping is pure on an immutable graph, and the
+        # same points (the robot standing still, frontier goals) are snapped again and again
+        self._snaps: Dict[Tuple[float, float, float], Tuple[int, float]] = {}
         self._tree = None
         self._build()
+        per_field = 12 * max(self.n_nodes, 1)       # float64 distances + int32 predecessors
+        self.cache_size = max(1, min(int(cache_size), int(cache_mb * 2 ** 20) // per_field))
 
     # -- construction -------------------------------------------------------------------
     def _build(self) -> None:
@@ -242,38 +311,41 @@ class NavGraph:
             r0, c0 = base + dr, base + dc
             return pad[r0:r0 + s * hl:s, c0:c0 + s * wl:s]
 
-        nodes = lattice_slice(0, 0)
-        index = np.full((hl + 2, wl + 2), -1, dtype=np.int64)  # one lattice cell of margin
-        n = int(np.count_nonzero(nodes))
-        index[1:-1, 1:-1][nodes] = np.arange(n)
-        self.node_index = index[1:-1, 1:-1]
-        li, lj = np.nonzero(nodes)
+        nodes = np.ascontiguousarray(lattice_slice(0, 0))
+        flat_nodes = nodes.reshape(-1)
+        n = int(np.count_nonzero(flat_nodes))
+        lin = np.flatnonzero(flat_nodes)             # lattice index (row-major) of each node
+        index = np.full(hl * wl, -1, dtype=np.int64)
+        index[lin] = np.arange(n)
+        self.node_index = index.reshape(hl, wl)
+        li, lj = np.divmod(lin, max(wl, 1))
         self.node_cells = np.stack([off + s * li, off + s * lj], axis=1).astype(np.int64)
         self.node_points = np.stack(
             [self.origin[0] + (self.node_cells[:, 1] + 0.5) * self.resolution,
              self.origin[1] + (self.node_cells[:, 0] + 0.5) * self.resolution], axis=1)
 
-        # clear[d][i, j]: every fine cell from node (i, j) to (i+di, j+dj) is traversable
-        nbr = np.full((n, 8), -1, dtype=np.int64)
+        # has[i, j, d]: every fine cell from node (i, j) to its neighbour in direction d is
+        # traversable; a forward edge seen from its far end is the backward one (d + 4).
+        # One lattice cell of margin takes the backward copies that fall off the lattice
+        # (they are all False: the padding has no traversable cell).
+        has = np.zeros((hl + 2, wl + 2, 8), dtype=bool)
         wts = np.zeros(8)
         for d, (di, dj) in enumerate(_DIRS[:4]):
-            ok = np.ones((hl, wl), dtype=bool)
-            for k in range(s + 1):
+            ok = nodes.copy()
+            for k in range(1, s + 1):
                 ok &= lattice_slice(k * di, k * dj)
-            ii, jj = np.nonzero(ok)
-            a = index[ii + 1, jj + 1]
-            b = index[ii + 1 + di, jj + 1 + dj]
-            nbr[a, d] = b
-            nbr[b, d + 4] = a
+            has[1:hl + 1, 1:wl + 1, d] = ok
+            has[1 + di:hl + 1 + di, 1 + dj:wl + 1 + dj, d + 4] = ok
             wts[d] = wts[d + 4] = s * self.resolution * math.hypot(di, dj)
-        has = nbr >= 0
-        counts = has.sum(axis=1)
-        indptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(counts, out=indptr[1:])
-        indices = nbr[has]
-        weights = np.broadcast_to(wts, (n, 8))[has]
-        self.graph = csr_matrix((weights, indices.astype(np.int32), indptr.astype(np.int32)),
-                                shape=(n, n))
+        # CSR straight from the (node, direction) table in row-major order, as the
+        # neighbours of node v in direction order are row v of the matrix
+        has = has[1:hl + 1, 1:wl + 1].reshape(hl * wl, 8)[lin]
+        edge = np.flatnonzero(has.reshape(-1))
+        node_of, dir_of = edge >> 3, edge & 7
+        step = np.array([di * wl + dj for di, dj in _DIRS], dtype=np.int64)
+        indices = index[lin[node_of] + step[dir_of]].astype(np.int32)
+        indptr = np.searchsorted(edge, 8 * np.arange(n + 1, dtype=np.int64)).astype(np.int32)
+        self.graph = csr_matrix((wts[dir_of], indices, indptr), shape=(n, n))
 
     @classmethod
     def from_grid(cls, grid, radius_m: float, stride: int = 3, **kwargs) -> "NavGraph":
@@ -328,8 +400,34 @@ class NavGraph:
         Candidates are the lattice nodes within ``max_m`` of each point (a
         window of the lattice, no tree needed); the nearest one joined to the
         point's fine cell by a traversable straight segment wins (ties: lower id).
+        Answers are memoised per point (the graph is immutable).
         """
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        k = pts.shape[0]
+        max_m = float(max_m)
+        memo = self._snaps
+        keys = [(x, y, max_m) for x, y in pts.tolist()]
+        found = [memo.get(key) for key in keys]
+        missing = [i for i, hit in enumerate(found) if hit is None]
+        if not missing:
+            nodes = np.fromiter((hit[0] for hit in found), dtype=np.int64, count=k)
+            legs = np.fromiter((hit[1] for hit in found), dtype=float, count=k)
+            return nodes, legs
+        if len(missing) == k:
+            nodes, legs = self._snap_many(pts, max_m)
+        else:
+            nodes = np.fromiter((-1 if hit is None else hit[0] for hit in found), dtype=np.int64, count=k)
+            legs = np.fromiter((np.inf if hit is None else hit[1] for hit in found), dtype=float, count=k)
+            idx = np.asarray(missing, dtype=np.int64)
+            nodes[idx], legs[idx] = self._snap_many(pts[idx], max_m)
+        if len(memo) > 65536:
+            memo.clear()
+        for i in missing:
+            memo[keys[i]] = (int(nodes[i]), float(legs[i]))
+        return nodes, legs
+
+    def _snap_many(self, pts: np.ndarray, max_m: float) -> Tuple[np.ndarray, np.ndarray]:
+        """:meth:`snap_many` without the memo; ``pts`` float (k, 2)."""
         k = pts.shape[0]
         nodes = np.full(k, -1, dtype=np.int64)
         legs = np.full(k, np.inf)

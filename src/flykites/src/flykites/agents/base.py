@@ -7,6 +7,7 @@ transport reports a failure.
 """
 
 import math
+import weakref
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -31,6 +32,12 @@ class MapKnowledge:
     the map changed, and at most every ``min_rebuild_s`` seconds of mission
     time: a slightly stale graph is still correct (known free cells stay
     free), it only misses the newest cells.
+
+    :meth:`snapshot` gives the map to send: one read-only copy per map
+    version, shared by every packet until the map changes (a fleet that
+    meets all at once would otherwise hold one full copy per packet).
+    Merging a read-only map that was merged before is skipped: the merge is
+    idempotent and the local map only grows, so it cannot change anything.
     """
 
     def __init__(self, setup: MissionSetup, config: Config,
@@ -46,6 +53,10 @@ class MapKnowledge:
         self._frontiers: List[Frontier] = []
         self._frontier_key: Tuple[int, int] = (-1, -1)
         self.graph_builds = 0
+        self._snapshot: Optional[np.ndarray] = None
+        self._snapshot_version = -1
+        # id -> read-only map merged before (arrays are unhashable; entries die with them)
+        self._merged: "weakref.WeakValueDictionary[int, np.ndarray]" = weakref.WeakValueDictionary()
 
     # -- updates ------------------------------------------------------------------
     def apply(self, patch: Optional[MapPatch]) -> int:
@@ -57,12 +68,30 @@ class MapKnowledge:
         return changed
 
     def merge(self, other: Optional[np.ndarray]) -> int:
+        """Merge another map (int8, same shape) into ours; returns the number of changed cells."""
         if other is None:
+            return 0
+        frozen = not other.flags.writeable
+        if frozen and self._merged.get(id(other)) is other:
             return 0
         changed = merge_into(self.data, other)
         if changed:
             self.version += 1
+        if frozen:
+            self._merged[id(other)] = other
         return changed
+
+    def snapshot(self) -> np.ndarray:
+        """A read-only copy of the map as it is now (int8, mission grid shape).
+
+        The same array is returned until the map changes, so packets sent to
+        many receivers share it; receivers must not write to it.
+        """
+        if self._snapshot is None or self._snapshot_version != self.version:
+            snap = self.data.copy()
+            snap.setflags(write=False)
+            self._snapshot, self._snapshot_version = snap, self.version
+        return self._snapshot
 
     # -- planning structures ---------------------------------------------------------
     def nav(self, now_s: float, force: bool = False) -> NavGraph:

@@ -24,7 +24,8 @@ import numpy as np
 from ..config import Config
 from .base import Driver, EventLog, MapKnowledge, distance
 from .interface import OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send
-from .packets import DataExchange, OperatorState, RobotState, TaskNews, as_pairs
+from .packets import ChainPing, DataExchange, OperatorState, RobotState, TaskNews, as_pairs
+from .task_desk import DeskOptions, TaskDesk
 
 Point = Tuple[float, float]
 
@@ -34,9 +35,9 @@ REPLY_COOLDOWN_S = 2.0
 class FlyKitesOperator:
     """The human operator's side of the protocol (scripted in simulation)."""
 
-    serves_tasks = False
-
-    def __init__(self, setup: MissionSetup, config: Config, move: bool = True) -> None:
+    def __init__(self, setup: MissionSetup, config: Config, move: bool = True,
+                 script: Optional[Dict[int, Tuple[float, float]]] = None,
+                 desk_options: Optional[DeskOptions] = None, serves_tasks: bool = True) -> None:
         self.name = OPERATOR
         self.setup = setup
         self.config = config
@@ -53,6 +54,11 @@ class FlyKitesOperator:
         self.last_reply: Dict[str, float] = {}
         self.now = 0.0
         self.mode = "operator"
+        self.serves_tasks = serves_tasks
+        options = desk_options or DeskOptions(operator_moves=move)
+        self.desk = TaskDesk(self, script or {}, options)
+        self.contacts_now: set = set()
+        self._pending_walk: Optional[Point] = None
 
     def known_map(self) -> np.ndarray:
         return self.knowledge.data
@@ -70,6 +76,11 @@ class FlyKitesOperator:
             if isinstance(body, DataExchange):
                 self._absorb(packet.src, body)
                 updated.append(packet.src)
+            elif isinstance(body, ChainPing):
+                self.desk.on_ping(body.task_id)
+        self.contacts_now = set(updated)
+        if self.serves_tasks:
+            self.desk.tick()
         for src in sorted(set(updated)):
             self.log.add(self.now, "operator_update", robot=src)
             self._after_update(src)
@@ -77,6 +88,9 @@ class FlyKitesOperator:
             if self.now - self.last_reply.get(src, -math.inf) >= REPLY_COOLDOWN_S:
                 actions.append(Send(Packet(OPERATOR, src, self.data_packet())))
                 self.last_reply[src] = self.now
+        if self.serves_tasks:
+            for dst, notice in self.desk.pending_notices():
+                actions.append(Send(Packet(OPERATOR, dst, notice)))
         if self.driver.goal is not None and obs.nav in (NavStatus.SUCCEEDED, NavStatus.IDLE):
             self.driver.goal = None
         return actions + self._walk()
@@ -95,18 +109,46 @@ class FlyKitesOperator:
             mine = self.tasks.get(news.task_id)
             if mine is None or news.stamp_s > mine.stamp_s:
                 self.tasks[news.task_id] = news
+            if self.serves_tasks:
+                self.desk.on_news(news)
 
     def data_packet(self) -> DataExchange:
         states = tuple(self.states[k] for k in sorted(self.states))
+        tasks = dict((k, v) for k, v in self.tasks.items())
+        for news in self.desk.news():
+            tasks[news.task_id] = news
         return DataExchange(sender=OPERATOR, stamp_s=self.now, map=self.knowledge.data.copy(), states=states,
                             returns=as_pairs(self.returns),
-                            tasks=tuple(self.tasks[k] for k in sorted(self.tasks)),
-                            operator=self.state, meeting_with="")
+                            tasks=tuple(tasks[k] for k in sorted(tasks)),
+                            operator=self.state, meeting_with="",
+                            relays=self.desk.active_roles(),
+                            ring_changes=tuple(self.desk.ring_changes[k] for k in sorted(self.desk.ring_changes)))
 
     def _after_update(self, src: str) -> None:
-        """Hook for the task desk; the spread-only operator just maybe walks."""
-        if self.move_enabled:
+        """A robot's data arrived: serve a task through it, or follow the fleet."""
+        if self.serves_tasks:
+            if src not in self.desk.busy:
+                self.desk.insert_waiting(src)
+            self.desk.try_assign(src)
+        busy = any(r.status in ("assigned", "active") for r in self.desk.tasks.values())
+        if self.move_enabled and self.desk.options.operator_moves and not busy and self._pending_walk is None:
             self._follow_fleet()
+
+    # -- the human's actions (scripted in simulation, services in ROS) -------------------
+    def confirm_task(self, task_id: int, duration_s: Optional[float] = None) -> bool:
+        return self.desk.confirm_task(task_id, duration_s)
+
+    def set_task_duration(self, task_id: int, duration_s: float) -> bool:
+        return self.desk.set_task_duration(task_id, duration_s)
+
+    def declare_done(self, task_id: int) -> bool:
+        return self.desk.declare_done(task_id)
+
+    def reject_task(self, task_id: int) -> bool:
+        return self.desk.reject_task(task_id)
+
+    def unservable_reason(self, task_id: int) -> Optional[str]:
+        return self.desk.unservable_reason(task_id)
 
     # -- movement (III-B3) ----------------------------------------------------------
     def _follow_fleet(self) -> None:
@@ -138,7 +180,7 @@ class FlyKitesOperator:
         return True
 
     def _walk(self) -> List:
-        target = getattr(self, "_pending_walk", None)
+        target = self._pending_walk
         if target is None:
             return []
         self._pending_walk = None

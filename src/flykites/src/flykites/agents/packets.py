@@ -89,6 +89,43 @@ class RelayAssignment:
 
 
 @dataclass(frozen=True)
+class RingChange:
+    """A change of one robot's ring neighbours decided by the operator in a
+    mode transition (III-C): ``robot`` takes ``pred``/``succ`` (empty =
+    unchanged), drops its meeting with ``drop_partner`` and adds ``events``.
+    Ring changes spread with every data exchange; the newest per robot wins."""
+
+    robot: str
+    stamp_s: float
+    pred: str = ""
+    succ: str = ""
+    drop_partner: str = ""
+    events: Tuple[PlanEvent, ...] = ()
+    task_id: int = -1
+
+
+@dataclass(frozen=True)
+class ChainPing:
+    """Heartbeat from the task robot i_k along its relay chain to the
+    operator: the operator counts T_k only while pings arrive (Def. 2)."""
+
+    task_id: int
+    origin_s: float
+
+
+@dataclass(frozen=True)
+class ChainNotice:
+    """The operator's word down a relay chain: the task is ``status`` (done
+    or rejected), with the ring changes and new relay roles that follow."""
+
+    task_id: int
+    status: str
+    stamp_s: float
+    ring_changes: Tuple[RingChange, ...] = ()
+    relays: Tuple[RelayAssignment, ...] = ()
+
+
+@dataclass(frozen=True)
 class DataExchange:
     """The local data D_i a robot (or the operator) sends at a meeting.
 
@@ -109,6 +146,7 @@ class DataExchange:
     relays: Tuple[RelayAssignment, ...] = ()
     meeting_with: str = ""             # the partner this exchange is a planned meeting with ("" = spontaneous)
     heard_s: float = -1.0              # stamp of the newest data the sender holds from the receiver
+    ring_changes: Tuple[RingChange, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -137,4 +175,5 @@ def as_pairs(values: Dict[str, float]) -> Tuple[Tuple[str, float], ...]:
 
 
 __all__ = ["PlanEvent", "RobotState", "TaskNews", "OperatorState", "RelayAssignment",
+           "RingChange", "ChainPing", "ChainNotice",
            "DataExchange", "MeetingAgreement", "returns_dict", "as_pairs"]

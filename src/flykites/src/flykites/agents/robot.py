@@ -27,8 +27,8 @@ from ..config import Config
 from ..spread.coordination import EXCHANGE_S, next_meeting, return_deadline
 from .base import Driver, EventLog, MapKnowledge, distance
 from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
-from .packets import (DataExchange, MeetingAgreement, OperatorState, PlanEvent, RelayAssignment,
-                      RobotState, TaskNews, as_pairs)
+from .packets import (ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState, PlanEvent,
+                      RelayAssignment, RingChange, RobotState, TaskNews, as_pairs)
 
 Point = Tuple[float, float]
 
@@ -103,6 +103,16 @@ class FlyKitesRobot:
         self.here: Point = setup.start
         self.now = 0.0
         self.finished = False
+        # relay mode (III-B, III-C)
+        self.role: Optional[RelayAssignment] = None
+        self.finished_tasks: Dict[int, float] = {}
+        self.ring_changes: Dict[str, RingChange] = {}
+        self.applied_change_s = -math.inf
+        self.rejoin_task: Optional[int] = None
+        self.forward_notice: Optional[ChainNotice] = None
+        self.forward_until = -math.inf
+        self.forward_to = ""
+        self.linger_until = -math.inf
 
     # ---------------------------------------------------------------- interface
     def known_map(self) -> np.ndarray:
@@ -120,10 +130,15 @@ class FlyKitesRobot:
             self._on_detection(det, now)
         for packet in obs.inbox:
             self._on_packet(packet, obs, actions)
+        if self.forward_notice is not None and now <= self.forward_until:
+            actions.append(Send(Packet(self.name, self.forward_to, self.forward_notice)))
         self._spontaneous(obs, actions)
         self._events(obs, actions)
-        if self.handshake is None:
-            self._move(obs, actions)
+        if self.handshake is None and now >= self.linger_until:
+            if self.role is not None and not (self.mode == "transition" and self.plan):
+                self._relay_move(obs, actions)
+            else:
+                self._move(obs, actions)
         return actions
 
     # ---------------------------------------------------------------- data
@@ -145,7 +160,8 @@ class FlyKitesRobot:
                             tasks=tuple(self.tasks[k] for k in sorted(self.tasks)),
                             operator=self.operator,
                             relays=tuple(self.relays[k] for k in sorted(self.relays)),
-                            meeting_with=meeting_with, heard_s=self.heard.get(to, -1.0))
+                            meeting_with=meeting_with, heard_s=self.heard.get(to, -1.0),
+                            ring_changes=tuple(self.ring_changes[k] for k in sorted(self.ring_changes)))
 
     def _send_data(self, to: str, actions: List, meeting_with: str = "") -> None:
         actions.append(Send(Packet(self.name, to, self.data_packet(meeting_with, to))))
@@ -176,6 +192,19 @@ class FlyKitesRobot:
             key = (ra.task_id, ra.robot)
             if key not in self.relays or ra.stamp_s > self.relays[key].stamp_s:
                 self.relays[key] = ra
+            if ra.robot == self.name:
+                self._take_role(ra)
+        for rc in data.ring_changes:
+            mine = self.ring_changes.get(rc.robot)
+            if mine is None or rc.stamp_s > mine.stamp_s:
+                self.ring_changes[rc.robot] = rc
+                if rc.robot == self.name:
+                    self._apply_ring_change(rc)
+        for news in data.tasks:
+            if news.status in ("done", "rejected", "unservable") and news.task_id not in self.finished_tasks:
+                self.finished_tasks[news.task_id] = news.stamp_s
+                if self.role is not None and self.role.task_id == news.task_id:
+                    self._release(None)
 
     def _on_detection(self, det, now: float) -> None:
         if det.task_id in self.tasks:
@@ -202,6 +231,11 @@ class FlyKitesRobot:
                 # The partner reached our meeting first: join the handshake.
                 self._start_handshake(self._event_with(src), actions)
                 self.handshake.got_data = True
+        elif isinstance(body, ChainPing):
+            self._forward_ping(src, body, actions)
+        elif isinstance(body, ChainNotice):
+            if self.role is not None and body.task_id == self.role.task_id:
+                self._release(body)
         elif isinstance(body, MeetingAgreement):
             hs = self.handshake
             if body.partner == self.name:
@@ -272,6 +306,9 @@ class FlyKitesRobot:
             self._continue_handshake(hs, obs, actions)
             return
         ev = self.next_event()
+        for other in list(self.together):
+            if other not in obs.neighbours:
+                del self.together[other]
         if ev is None:
             return
         for other in list(self.together):
@@ -346,6 +383,12 @@ class FlyKitesRobot:
         theirs = [e for e in (theirs_state.plan if theirs_state else ())
                   if e.kind in ("meet", "return") and not (e.kind == "meet" and e.partner == self.name)]
         self.plan = [e for e in self.plan if e is not hs.event]
+        if self.role is not None:
+            # Stage I of III-C1: hand the relay decision (it travels in our
+            # data) to our successor and leave for the anchor.
+            agreement = MeetingAgreement(self.name, partner, PlanEvent("handover", partner, self.here, now))
+            self._finish_meeting(hs, agreement, [], actions)
+            return
         if not frontiers:
             # Nothing left to explore here: no next meeting; both bring their data home.
             agreement = MeetingAgreement(self.name, partner, PlanEvent("none", partner, self.here, now))
@@ -378,8 +421,14 @@ class FlyKitesRobot:
         actions.append(Send(Packet(self.name, hs.partner, agreement)))
         self.misses[hs.partner] = 0
         self.together[hs.partner] = True
+        self._rejoined()
         self.log.add(self.now, "meeting", partner=hs.partner, point=self.here,
                      next_time_s=agreement.next_meeting.time_s, next_point=agreement.next_meeting.point)
+
+    def _rejoined(self) -> None:
+        if self.rejoin_task is not None and self.role is None:
+            self.log.add(self.now, "task_rejoined", task_id=self.rejoin_task)
+            self.rejoin_task = None
 
     def _adopt_agreement(self, agreement: MeetingAgreement) -> None:
         """Partner side: take the new confirmed event and our frontier goals."""
@@ -389,6 +438,8 @@ class FlyKitesRobot:
             nm = agreement.next_meeting
             self.plan.append(PlanEvent("meet", planner, nm.point, nm.time_s))
             self.goals = list(agreement.partner_goals)
+        elif agreement.next_meeting.kind == "handover":
+            pass   # the planner left for a relay role; a ring change tells us our new neighbour
         else:
             self.goals = []
             self._plan_final_return()
@@ -397,11 +448,130 @@ class FlyKitesRobot:
         self.misses[planner] = 0
         self.together[planner] = True
         self.handshake = None
+        self._rejoined()
 
     def _plan_final_return(self) -> None:
         if not any(e.kind == "return" for e in self.plan):
             last = max([e.time_s for e in self.plan] + [self.now])
             self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), last + 1.0))
+
+    # ---------------------------------------------------------------- relay mode
+    def _take_role(self, ra: RelayAssignment) -> None:
+        """A relay role (eq. 7) or the task-robot role reached us (III-C1 stage I)."""
+        if ra.task_id in self.finished_tasks:
+            return
+        if self.role is not None and self.role.stamp_s >= ra.stamp_s:
+            return
+        direct = self.role is not None or self.mode in ("relay", "task")
+        self.role = ra
+        self.mode = "transition"
+        self.heading_to = None
+        self.goals = []
+        self.planned_returns.pop(self.name, None)
+        # Stage I: the decision travels along the ring.  Keep the next meeting
+        # with our successor (there we hand it on) and with a predecessor that
+        # is in the same chain (it keeps its meeting with us for the same
+        # reason); every other event is dropped.
+        keep = []
+        for partner in (self.succ, self.pred):
+            if partner in ("", "-") or (partner == self.pred and partner not in ra.chain):
+                continue
+            meets = [e for e in self.plan if e.kind == "meet" and e.partner == partner]
+            if meets:
+                keep.append(min(meets, key=lambda e: e.time_s))
+        self.plan = [] if direct else keep
+        if self.handshake is not None and self.handshake.partner not in [e.partner for e in self.plan]:
+            self.handshake = None
+        self.log.add(self.now, "relay_role", task_id=ra.task_id, index=ra.index, direct=direct)
+
+    def _apply_ring_change(self, rc: RingChange) -> None:
+        """The operator changed our ring neighbours (III-C1 stage II/III, III-C2)."""
+        if rc.stamp_s <= self.applied_change_s:
+            return
+        if self.role is not None and rc.task_id == self.role.task_id and rc.drop_partner == "*":
+            return   # our own re-insertion: applied when we are released
+        self.applied_change_s = rc.stamp_s
+        if rc.pred:
+            self.pred = "" if rc.pred == "-" else rc.pred
+        if rc.succ:
+            self.succ = "" if rc.succ == "-" else rc.succ
+        if rc.drop_partner == "*":
+            self.plan = [e for e in self.plan if e.kind == "return"]
+        elif rc.drop_partner:
+            self.plan = [e for e in self.plan if not (e.kind == "meet" and e.partner == rc.drop_partner)]
+        for ev in rc.events:
+            if ev.kind == "meet" and self._event_with(ev.partner) is None:
+                self.plan.append(ev)
+            elif ev.kind == "return" and not any(e.kind == "return" for e in self.plan):
+                self.plan.append(ev)
+        hs = self.handshake
+        if hs is not None and hs.agreement is None and (rc.drop_partner in ("*", hs.partner)):
+            self.handshake = None
+        self.heading_to = None
+        self.log.add(self.now, "ring_change", pred=self.pred, succ=self.succ, task_id=rc.task_id)
+
+    def _release(self, notice: Optional[ChainNotice]) -> None:
+        """The task is over: rejoin the ring, or go straight to the next task."""
+        role = self.role
+        if role is None:
+            return
+        self.finished_tasks[role.task_id] = self.now
+        self.role = None
+        self.mode = "spread"
+        self.rejoin_task = role.task_id
+        self.linger_until = self.now + 1.5
+        if notice is not None and role.index >= 1:
+            self.forward_notice = notice
+            self.forward_to = role.chain[role.index - 1]
+            self.forward_until = self.now + 3.0
+        self.log.add(self.now, "task_released", task_id=role.task_id)
+        change = None
+        if notice is not None:
+            change = next((c for c in notice.ring_changes if c.robot == self.name), None)
+            for c in notice.ring_changes:
+                mine = self.ring_changes.get(c.robot)
+                if mine is None or c.stamp_s > mine.stamp_s:
+                    self.ring_changes[c.robot] = c
+        if change is None:
+            change = self.ring_changes.get(self.name)
+            if change is not None and change.task_id != role.task_id:
+                change = None
+        if change is not None:
+            self.applied_change_s = -math.inf
+            self._apply_ring_change(change)
+        else:
+            self.pred = self.succ = ""     # nobody to rejoin: explore alone, bring data home
+            self.plan = []
+        if notice is not None:
+            for ra in notice.relays:
+                if ra.robot == self.name:
+                    self._take_role(ra)
+
+    def _up_neighbour(self, role: RelayAssignment) -> str:
+        return role.chain[role.index + 1] if role.index + 1 < len(role.chain) else OPERATOR
+
+    def _forward_ping(self, src: str, ping: ChainPing, actions: List) -> None:
+        role = self.role
+        if role is None or role.task_id != ping.task_id or role.index < 1 or self.mode != "relay":
+            return
+        if src == role.chain[role.index - 1]:
+            actions.append(Send(Packet(self.name, self._up_neighbour(role), ping)))
+
+    def _relay_move(self, obs: Observation, actions: List) -> None:
+        """Transition to the anchor, then hold it; the task robot pings."""
+        role = self.role
+        target = role.anchor
+        if distance(self.here, target) > 0.2:
+            goal = self.driver.goal
+            idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
+            if idle or distance(goal, target) > 1e-6:
+                self._go(target, actions)
+            return
+        if self.mode == "transition":
+            self.mode = "task" if role.index == 0 else "relay"
+            self.log.add(self.now, "at_anchor", task_id=role.task_id, index=role.index)
+        if role.index == 0:
+            actions.append(Send(Packet(self.name, self._up_neighbour(role), ChainPing(role.task_id, self.now))))
 
     def _reachable(self, frontiers, nav):
         """Frontiers whose goal can be reached from here on our map: the
@@ -416,10 +586,15 @@ class FlyKitesRobot:
         """The partner did not come within the wait limit: go on, retry later
         at the same place (both sides apply the same rule)."""
         self.plan.remove(ev)
+        if self.role is not None:
+            self.log.add(self.now, "meeting_missed", partner=ev.partner, point=ev.point)
+            return   # leaving for a relay role: the decision also travels with the others' data
         count = self.misses.get(ev.partner, 0) + 1
         self.misses[ev.partner] = count
         self.log.add(self.now, "meeting_missed", partner=ev.partner, point=ev.point)
-        retry = ev.time_s + self.config.meeting_wait_s + RETRY_GAP_S * count
+        # A fixed period keeps the retries of both partners (and of a robot
+        # that takes over the meeting in a ring change) on the same times.
+        retry = ev.time_s + self.config.meeting_wait_s + RETRY_GAP_S
         self.plan.append(PlanEvent("meet", ev.partner, ev.point, retry))
 
     def _operator_point(self) -> Point:

@@ -18,14 +18,20 @@ def _full_comm(setup: MissionSetup, config: Config, operator_name: str, **_: Any
     return build_full_comm(setup, config, operator_name)
 
 
-def _flykites(setup: MissionSetup, config: Config, operator_name: str, **options: Any):
-    from .flykites import build_flykites
-    return build_flykites(setup, config, operator_name, **options)
+def _variant(name: str) -> Callable[..., Dict[str, Any]]:
+    def build(setup: MissionSetup, config: Config, operator_name: str, **options: Any):
+        from .flykites import build_flykites
+        return build_flykites(setup, config, operator_name, variant=name, **options)
+    return build
 
 
 BUILDERS: Dict[str, Callable[..., Dict[str, Any]]] = {
     "full-comm": _full_comm,
-    "flykites": _flykites,
+    "flykites": _variant("flykites"),
+    "sep": _variant("sep"),
+    "op-dm": _variant("op-dm"),
+    "op-sta": _variant("op-sta"),
+    "no-dt": _variant("no-dt"),
 }
 
 

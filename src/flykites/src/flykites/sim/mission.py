@@ -51,7 +51,9 @@ def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: i
     config = config or Config()
     limit = time_limit_s if time_limit_s is not None else config.time_limit_s
     setup = make_setup(world, robots, config)
-    agents = build_method(method, setup, config, OPERATOR, seed=seed, **(method_options or {}))
+    options = dict(method_options or {})
+    options.setdefault("script", {t.id: (t.priority, t.duration_s) for t in tasks})
+    agents = build_method(method, setup, config, OPERATOR, seed=seed, **options)
     starts = dict(zip(setup.robots, world.start_positions(robots, config.robot_radius_m)))
     starts[OPERATOR] = world.operator_start
     reachable = reachable_mask(world.truth, world.operator_start, config.robot_radius_m)

@@ -1,0 +1,610 @@
+"""The operator's side of the assistance tasks (II-B, III-B, III-C, Alg. 1).
+
+The desk keeps every task the operator has heard of and its stage:
+``received`` (stage T1 ends), ``confirmed`` (the human gave T_k: stage T2),
+``assigned`` (relay topology and roles decided), ``active`` (pings arrive
+through the chain), ``done``; or ``rejected`` / ``unservable`` with a reason.
+
+Assignment happens when a robot (the messenger) is in contact, since the
+messenger has just brought the newest plans of the fleet (III-B2):
+
+* relay topology (III-B1): the shortest path from p_k to the operator on the
+  operator's map, anchors chosen greedily with line of sight on that map
+  (unknown cells block, a 5 % range margin);
+* operator movement (III-B3 (I)): with more relays needed than robots free,
+  the operator walks along the topology to the anchor that makes the chain
+  short enough;
+* relay roles (eq. 7): the messenger and the robots that follow it on the
+  ring, assigned to anchors by a bottleneck assignment of their arrival
+  times (each robot's next confirmed meeting is where it will learn of its
+  role);
+* ring repair (III-C1): for each block of leaving robots the outside
+  predecessor and successor are linked; the successor takes over the
+  predecessor's meeting with the block.
+
+When the chain has held for T_k the task is done; the relay robots either go
+straight to the next queued task (direct transition, unless disabled: the
+``no-dt`` baseline) or rejoin the ring by the re-insertion of III-C2.
+The project's reading of III-C2: all relay robots wait at the place p_{j*+1}
+of the meeting they join (the paper lets them wait on j*'s path, but j*
+explores between meetings, so only the meeting place is sure to be visited).
+"""
+
+import math
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from ..comm import line_of_sight
+from ..relay.assignment import InfeasibleAssignment, bottleneck_assignment, relay_robots_after
+from ..relay.topology import (operator_advance, operator_walk, relay_topology,
+                              topology_with_operator_at)
+from ..relay.transitions import SpreadEvent, reinsertion_plan, repair_ring, ring_neighbours
+from .packets import ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
+
+Point = Tuple[float, float]
+
+PING_TIMEOUT_S = 1.6      # a gap in the chain's heartbeat longer than this is a break
+LINK_MARGIN = 0.95        # anchors are placed within 95 % of the link range
+
+
+@dataclass
+class TaskRecord:
+    task_id: int
+    point: Point
+    robot: str
+    priority: float
+    duration_s: float
+    status: str = "received"
+    received_s: float = -1.0
+    confirm_due_s: float = math.inf
+    confirmed_s: float = -1.0
+    done_s: float = -1.0
+    reason: str = ""
+    chain: Tuple[str, ...] = ()
+    anchors: List[Point] = field(default_factory=list)
+    roles: Dict[str, RelayAssignment] = field(default_factory=dict)
+    ping_since: Optional[float] = None
+    last_ping: float = -math.inf
+    notice: Optional[ChainNotice] = None
+    notice_until: float = -math.inf
+    op_target: Optional[Point] = None
+
+    def news(self, now: float) -> TaskNews:
+        return TaskNews(self.task_id, self.point, self.robot, self.priority, self.status,
+                        self.duration_s if self.confirmed_s >= 0 else -1.0, -1.0, self.received_s,
+                        self.confirmed_s, self.done_s, now, self.reason)
+
+
+@dataclass(frozen=True)
+class DeskOptions:
+    """Switches that turn FlyKites into the paper's baselines (V-C)."""
+
+    direct_transition: bool = True       # False: the no-dt baseline
+    operator_moves: bool = True          # False: op-sta (operator never moves)
+    chains: bool = True                  # False: op-dm (the operator walks to the robot)
+    serve_after_exploration: bool = False  # True: sep
+
+
+class TaskDesk:
+    """Task bookkeeping and relay planning of the operator agent."""
+
+    def __init__(self, operator, script: Dict[int, Tuple[float, float]], options: DeskOptions) -> None:
+        self.op = operator
+        self.script = script            # task_id -> (priority, duration_s): the scripted human
+        self.options = options
+        self.tasks: Dict[int, TaskRecord] = {}
+        self.ring: List[str] = list(operator.setup.robots)
+        self.ring_changes: Dict[str, RingChange] = {}
+        self.busy: Dict[str, int] = {}   # robot -> task it serves
+        self.rejected: Dict[int, str] = {}
+        self.waiting: List[str] = []     # released robots waiting at the operator to rejoin
+        self.postponed: Dict[int, float] = {}
+
+    # -- the human's actions (the scripted operator and the rviz GUI call these) ---------
+    def confirm_task(self, task_id: int, duration_s: Optional[float] = None) -> bool:
+        rec = self.tasks.get(task_id)
+        if rec is None or rec.status != "received":
+            return False
+        if duration_s is not None:
+            rec.duration_s = float(duration_s)
+        rec.status = "confirmed"
+        rec.confirmed_s = self.op.now
+        self.op.log.add(self.op.now, "task_confirmed", task_id=task_id, duration_s=rec.duration_s)
+        return True
+
+    def set_task_duration(self, task_id: int, duration_s: float) -> bool:
+        rec = self.tasks.get(task_id)
+        if rec is None or rec.status in ("done", "rejected", "unservable") or not duration_s > 0:
+            return False
+        rec.duration_s = float(duration_s)
+        return True
+
+    def declare_done(self, task_id: int) -> bool:
+        rec = self.tasks.get(task_id)
+        if rec is None or rec.status not in ("assigned", "active"):
+            return False
+        self._finish(rec, "done")
+        return True
+
+    def reject_task(self, task_id: int, reason: str = "rejected by the operator") -> bool:
+        rec = self.tasks.get(task_id)
+        if rec is None or rec.status in ("done", "rejected", "unservable"):
+            return False
+        if rec.status in ("assigned", "active"):
+            self._finish(rec, "rejected")
+        rec.status = "rejected"
+        rec.reason = reason
+        self.op.log.add(self.op.now, "task_rejected", task_id=task_id, reason=reason)
+        return True
+
+    def unservable_reason(self, task_id: int) -> Optional[str]:
+        rec = self.tasks.get(task_id)
+        if rec is None or rec.status not in ("rejected", "unservable"):
+            return None
+        return rec.reason
+
+    # -- news and heartbeat ------------------------------------------------------------
+    def on_news(self, news: TaskNews) -> None:
+        if news.task_id in self.tasks:
+            return
+        priority, duration = self.script.get(news.task_id, (news.priority, 60.0))
+        now = self.op.now
+        rec = TaskRecord(news.task_id, tuple(news.point), news.robot, priority, duration,
+                         received_s=now, confirm_due_s=now + self.op.config.operator_interaction_s
+                         + self.postponed.get(news.task_id, 0.0))
+        self.tasks[news.task_id] = rec
+        self.op.log.add(now, "task_received", task_id=news.task_id, robot=news.robot)
+        if news.task_id in self.rejected:
+            self.reject_task(news.task_id, self.rejected[news.task_id])
+
+    def on_ping(self, task_id: int) -> None:
+        rec = self.tasks.get(task_id)
+        if rec is None or rec.status not in ("assigned", "active"):
+            return
+        now = self.op.now
+        if rec.ping_since is None:
+            rec.ping_since = now
+            rec.status = "active"
+            self.op.log.add(now, "task_chain_up", task_id=task_id)
+        rec.last_ping = now
+
+    # -- every step ----------------------------------------------------------------------
+    def tick(self) -> None:
+        now = self.op.now
+        for rec in self._by_priority():
+            if rec.status == "received" and now >= rec.confirm_due_s:
+                self.confirm_task(rec.task_id)
+            if rec.status == "active" and now - rec.last_ping > PING_TIMEOUT_S:
+                rec.ping_since = None
+                rec.status = "assigned"
+                self.op.log.add(now, "task_chain_break", task_id=rec.task_id)
+            if rec.status == "active" and rec.ping_since is not None and \
+                    now - rec.ping_since >= rec.duration_s + PING_TIMEOUT_S:
+                # The last ping left the task robot at most one hop-delay ago:
+                # waiting PING_TIMEOUT_S longer makes sure T_k fully elapsed there.
+                self._finish(rec, "done")
+
+    def _by_priority(self) -> List[TaskRecord]:
+        return sorted(self.tasks.values(), key=lambda r: (-r.priority, r.received_s, r.task_id))
+
+    def chain_neighbour(self, rec: TaskRecord) -> Optional[str]:
+        """The chain member the operator talks to (the last relay, or i_k)."""
+        return rec.chain[-1] if rec.chain else None
+
+    def pending_notices(self) -> List[Tuple[str, ChainNotice]]:
+        out = []
+        for rec in self.tasks.values():
+            if rec.notice is not None and self.op.now <= rec.notice_until and rec.chain:
+                out.append((rec.chain[-1], rec.notice))
+        return out
+
+    # -- assignment (III-B) ----------------------------------------------------------------
+    def insert_waiting(self, messenger: str) -> None:
+        """Put the robots waiting at the operator into the ring right after
+        ``messenger``: they all join its next meeting with its successor
+        (the messenger stands here, so its plan is the newest there is)."""
+        waiting = [n for n in self.waiting if n not in self.busy]
+        now = self.op.now
+        if waiting and not self.ring and messenger in waiting:
+            # Every robot served tasks: the ring starts again at the operator.
+            ring = waiting
+            for k, name in enumerate(ring):
+                pred, succ = ring[k - 1], ring[(k + 1) % len(ring)]
+                events = tuple(PlanEvent("meet", p, self.op.here, now + 5.0)
+                               for p in sorted({pred, succ}) if p != name)
+                self._change(RingChange(name, now, pred=pred if pred != name else "-",
+                                        succ=succ if succ != name else "-", drop_partner="*", events=events))
+            self.ring = list(ring)
+            self.waiting = []
+            self.op.log.add(now, "ring_restart", order=list(ring))
+            return
+        waiting = [n for n in waiting if n != messenger]
+        st = self.op.states.get(messenger)
+        if not waiting or messenger not in self.ring or st is None or len(self.ring) < 1:
+            return
+        succ = ring_neighbours(self.ring, messenger)[1] if len(self.ring) > 1 else messenger
+        meets = [e for e in st.plan if e.kind == "meet" and e.partner == succ and e.time_s > now]
+        if succ == messenger or not meets:
+            # The messenger is alone in the ring: start a new ring here, with
+            # everyone meeting at the operator as at the mission start.
+            ev = PlanEvent("meet", messenger, self.op.here, now + 5.0)
+            succ = messenger
+        else:
+            ev = min(meets, key=lambda e: e.time_s)
+        order = [messenger] + waiting + [succ]
+        tid = self.ring_changes[waiting[0]].task_id if waiting[0] in self.ring_changes else -1
+        for k, name in enumerate(order):
+            pred = order[k - 1] if k > 0 else ""
+            nxt = order[k + 1] if k + 1 < len(order) else ""
+            events = []
+            if k > 0:
+                events.append(PlanEvent("meet", pred, ev.point, ev.time_s))
+            if k + 1 < len(order):
+                events.append(PlanEvent("meet", nxt, ev.point, ev.time_s))
+            if name == messenger and k == 0:
+                drop = "*" if succ == messenger else succ
+                self._change(RingChange(name, now, succ=nxt, pred=order[-2] if succ == messenger else "",
+                                        drop_partner=drop,
+                                        events=tuple(events) + ((PlanEvent("meet", order[-2], ev.point, ev.time_s),)
+                                                                if succ == messenger else ()), task_id=tid))
+            elif name == succ and succ == messenger:
+                continue
+            elif name == succ:
+                self._change(RingChange(name, now, pred=pred, drop_partner=messenger, events=tuple(events),
+                                        task_id=tid))
+            else:
+                self._change(RingChange(name, now, pred=pred, succ=nxt, drop_partner="*", events=tuple(events),
+                                        task_id=tid))
+        k = self.ring.index(messenger)
+        self.ring = self.ring[:k + 1] + waiting + self.ring[k + 1:]
+        self.waiting = [n for n in self.waiting if n not in waiting]
+        self.op.log.add(now, "reinsertion", task_id=tid, j_star=messenger, j_next=succ, order=waiting)
+
+    def try_assign(self, messenger: str) -> None:
+        """Serve the most urgent confirmed task the fleet can serve now."""
+        if self.options.serve_after_exploration and not self._explored():
+            return
+        for rec in self._by_priority():
+            if rec.status != "confirmed":
+                continue
+            if self._assign(rec, messenger):
+                return
+
+    def _explored(self) -> bool:
+        op = self.op
+        nav = op.knowledge.nav(op.now, force=True)
+        frontiers = op.knowledge.frontiers(op.now)
+        field_ = nav.field(op.here)
+        if field_ is None:
+            return False
+        pts = np.array([f.goal for f in frontiers], dtype=float).reshape(-1, 2)
+        return not np.isfinite(field_.distances_to(pts)).any() if len(pts) else True
+
+    def _linked_on_map(self):
+        op = self.op
+        blocking = op.knowledge.data != 0
+        res, origin = op.setup.resolution, op.setup.origin
+        reach = op.config.link_range_m * LINK_MARGIN
+
+        def cell(p: Point) -> Tuple[int, int]:
+            return (int(math.floor((p[1] - origin[1]) / res)), int(math.floor((p[0] - origin[0]) / res)))
+
+        def linked(a: Point, b: Point) -> bool:
+            return math.hypot(a[0] - b[0], a[1] - b[1]) <= reach and line_of_sight(blocking, cell(a), cell(b))
+        return linked, reach
+
+    def _assign(self, rec: TaskRecord, messenger: str) -> bool:
+        op = self.op
+        now = op.now
+        nav = op.knowledge.nav(now, force=True)
+        field_ = nav.field(op.here)
+        path = field_.path_to(rec.point) if field_ is not None else None
+        if path is None:
+            if self._explored():
+                self._unservable(rec, "the task location cannot be reached on the explored map")
+            return False
+        linked, reach = self._linked_on_map()
+        topo = relay_topology(list(reversed(path)), linked, step_m=0.3, reach_m=reach)
+        free = [r for r in self.ring if r not in self.busy and r != rec.robot]
+        if rec.robot in self.busy:
+            return False          # the task robot serves another task right now
+        available = len(free)
+        op_target: Optional[Point] = None
+        if not self.options.chains:
+            # op-dm: no chain; the operator walks until it links the task robot.
+            m = operator_advance(topo, 0)
+            op_target = topo.anchor(m)
+            topo = topology_with_operator_at(topo, m)
+        elif topo.n_relays > available or (self.options.operator_moves and
+                                           topo.n_relays > max(1, int(available * op.config.max_relay_fraction))):
+            if not self.options.operator_moves:
+                self._unservable(rec, f"needs {topo.n_relays} relay robots, only {available} can serve "
+                                      f"and the operator stays where it is")
+                return False
+            m = operator_advance(topo, max(1, int(available * op.config.max_relay_fraction)))
+            op_target = topo.anchor(m)
+            topo = topology_with_operator_at(topo, m)
+        if op_target is not None and any(r.status in ("assigned", "active") for r in self.tasks.values()):
+            return False          # walking away would break the chains already standing
+        L = topo.n_relays
+        candidates = self._candidates(messenger, L, rec.robot)
+        if len(candidates) < L:
+            return False
+        roles = self._assign_roles(rec, candidates, topo.anchors)
+        if roles is None:
+            return False
+        chain = (rec.robot,) + tuple(sorted(roles, key=lambda n: roles[n].index))
+        for name in roles:
+            roles[name] = RelayAssignment(rec.task_id, name, roles[name].anchor, roles[name].index, chain, now)
+        roles[rec.robot] = RelayAssignment(rec.task_id, rec.robot, rec.point, 0, chain, now)
+        rec.roles = roles
+        rec.chain = chain
+        rec.anchors = list(topo.anchors)
+        rec.status = "assigned"
+        rec.op_target = op_target
+        for name in chain:
+            self.busy[name] = rec.task_id
+        self._repair_ring(list(chain), rec.task_id)
+        if op_target is not None:
+            op.set_target(op_target)
+        op.log.add(now, "task_assigned", task_id=rec.task_id, relays=L, chain=list(chain),
+                   anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
+                   operator_moves=op_target is not None)
+        return True
+
+    def _candidates(self, messenger: str, count: int, task_robot: str) -> List[str]:
+        """III-B2: the messenger and the robots that follow it on the ring.
+        A messenger off the ring (it is rejoining) offers the free robots in
+        ring order instead; the bottleneck assignment then picks among them."""
+        if count <= 0:
+            return []
+        exclude = set(self.busy) | {task_robot}
+        if messenger in self.ring and messenger not in exclude:
+            try:
+                return [messenger] + relay_robots_after(messenger, self.ring, count - 1,
+                                                        exclude=exclude | {messenger})
+            except ValueError:
+                return []
+        if messenger in self.ring:
+            try:
+                return relay_robots_after(messenger, self.ring, count, exclude=exclude)
+            except ValueError:
+                return []
+        free = [n for n in self.ring + self.waiting if n not in exclude]
+        return free if len(free) >= count else []
+
+    def _ready(self, name: str) -> Tuple[float, Point]:
+        """When and where robot ``name`` will learn of its role: now if it is
+        here, else at its next confirmed meeting with its predecessor."""
+        op = self.op
+        if name in op.contacts_now:
+            return op.now, op.states[name].point if name in op.states else op.here
+        st = op.states.get(name)
+        if st is None:
+            return op.now, op.here
+        meets = [e for e in st.plan if e.kind == "meet" and e.partner == st.pred and e.time_s >= op.now - 60.0]
+        if meets:
+            e = min(meets, key=lambda e: e.time_s)
+            return max(e.time_s, op.now), e.point
+        return max(st.stamp_s, op.now), st.point
+
+    def _assign_roles(self, rec: TaskRecord, candidates: Sequence[str],
+                      anchors: Sequence[Point]) -> Optional[Dict[str, RelayAssignment]]:
+        if not anchors:
+            return {}
+        op = self.op
+        nav = op.knowledge.nav(op.now)
+        speed = op.config.robot_speed_mps
+        cost = np.full((len(candidates), len(anchors)), np.inf)
+        for a, anchor in enumerate(anchors):
+            f = nav.field(anchor)
+            if f is None:
+                return None
+            for i, name in enumerate(candidates):
+                t, p = self._ready(name)
+                cost[i, a] = t + f.distance_to(p) / speed          # eq. 7
+        try:
+            robot_of_anchor, _ = bottleneck_assignment(cost)
+        except InfeasibleAssignment:
+            return None
+        roles = {}
+        for a, i in enumerate(robot_of_anchor):
+            name = candidates[int(i)]
+            roles[name] = RelayAssignment(rec.task_id, name, tuple(anchors[a]), a + 1)
+        return roles
+
+    def _repair_ring(self, leaving: List[str], task_id: int) -> None:
+        """III-C1: link the outside neighbours of every block of leaving robots."""
+        ring = self.ring
+        remaining = repair_ring(ring, leaving)
+        now = self.op.now
+        if len(remaining) >= 2:
+            for k, name in enumerate(ring):
+                if name in leaving:
+                    continue
+                nxt = ring[(k + 1) % len(ring)]
+                if nxt not in leaving:
+                    continue
+                first = nxt
+                j = (k + 1) % len(ring)
+                while ring[j] in leaving:
+                    last = ring[j]
+                    j = (j + 1) % len(ring)
+                succ = ring[j]
+                t, p = self._meeting_between(name, first)
+                ev_pred = PlanEvent("meet", succ, p, t)
+                ev_succ = PlanEvent("meet", name, p, t)
+                self._change(RingChange(name, now, succ=succ, drop_partner=first, events=(ev_pred,),
+                                        task_id=task_id))
+                self._change(RingChange(succ, now, pred=name, drop_partner=last, events=(ev_succ,),
+                                        task_id=task_id))
+        self.ring = remaining
+
+    def _meeting_between(self, a: str, b: str) -> Tuple[float, Point]:
+        """The confirmed meeting of ``a`` with ``b`` as the operator knows it."""
+        op = self.op
+        for name, partner in ((a, b), (b, a)):
+            st = op.states.get(name)
+            if st is None:
+                continue
+            for e in st.plan:
+                if e.kind == "meet" and e.partner == partner:
+                    return e.time_s, e.point
+        st = op.states.get(a)
+        return (op.now + op.config.return_latency_s, st.point if st is not None else op.here)
+
+    def _change(self, change: RingChange) -> None:
+        self.ring_changes[change.robot] = change
+
+    # -- completion and the way back (III-C2) ------------------------------------------------
+    def _finish(self, rec: TaskRecord, status: str) -> None:
+        op = self.op
+        now = op.now
+        if status == "done":
+            rec.status = "done"
+            rec.done_s = now
+            op.log.add(now, "task_done", task_id=rec.task_id)
+        released = [n for n in rec.chain if self.busy.get(n) == rec.task_id]
+        for name in released:
+            self.busy.pop(name, None)
+        new_roles: Tuple[RelayAssignment, ...] = ()
+        if self.options.direct_transition and status == "done":
+            new_roles = self._direct_transition(released)
+            released = [n for n in released if n not in {r.robot for r in new_roles}]
+        changes = self._reinsert(rec, released)
+        rec.notice = ChainNotice(rec.task_id, rec.status, now, tuple(changes), new_roles)
+        rec.notice_until = now + 5.0
+
+    def _direct_transition(self, released: List[str]) -> Tuple[RelayAssignment, ...]:
+        """Relay robots go straight to the next queued task (Alg. 1, III-D)."""
+        for rec in [r for r in self._by_priority() if r.status == "confirmed"]:
+            if self._assign_direct(rec, released):
+                self.op.log.add(self.op.now, "direct_transition", task_id=rec.task_id)
+                return tuple(rec.roles[n] for n in rec.chain if n in released)
+        return ()
+
+    def _assign_direct(self, rec: TaskRecord, released: List[str]) -> bool:
+        op = self.op
+        nav = op.knowledge.nav(op.now)
+        field_ = nav.field(op.here)
+        path = field_.path_to(rec.point) if field_ is not None else None
+        if path is None:
+            return False
+        linked, reach = self._linked_on_map()
+        topo = relay_topology(list(reversed(path)), linked, step_m=0.3, reach_m=reach)
+        candidates = [n for n in released if n != rec.robot]
+        if topo.n_relays > len(candidates) or rec.robot in self.busy:
+            return False
+        roles = self._assign_roles(rec, candidates, topo.anchors) if topo.n_relays else {}
+        if roles is None:
+            return False
+        chain = (rec.robot,) + tuple(sorted(roles, key=lambda n: roles[n].index))
+        now = op.now
+        rec.roles = {n: RelayAssignment(rec.task_id, n, roles[n].anchor, roles[n].index, chain, now)
+                     for n in roles}
+        rec.roles[rec.robot] = RelayAssignment(rec.task_id, rec.robot, rec.point, 0, chain, now)
+        rec.chain = chain
+        rec.anchors = list(topo.anchors)
+        rec.status = "assigned"
+        for name in chain:
+            self.busy[name] = rec.task_id
+        leaving = [n for n in chain if n in self.ring]
+        if leaving:
+            self._repair_ring(leaving, rec.task_id)
+        op.log.add(now, "task_assigned", task_id=rec.task_id, relays=topo.n_relays, chain=list(chain),
+                   anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
+                   operator_moves=False)
+        return True
+
+    def _reinsert(self, rec: TaskRecord, released: List[str]) -> List[RingChange]:
+        """III-C2: put the released robots back into the ring (eq. 8)."""
+        if not released:
+            return []
+        op = self.op
+        now = op.now
+        nav = op.knowledge.nav(now)
+        speed = op.config.robot_speed_mps
+        positions = {n: (rec.roles[n].anchor if n in rec.roles else op.here) for n in released}
+        events = []
+        for name in self.ring:
+            st = op.states.get(name)
+            if st is None:
+                continue
+            for e in st.plan:
+                if e.kind == "meet" and e.partner in self.ring and e.time_s > now:
+                    pred, succ = (name, e.partner) if ring_neighbours(self.ring, name)[1] == e.partner \
+                        else (e.partner, name)
+                    events.append(SpreadEvent(e.time_s, tuple(e.point), pred, succ))
+        events = sorted(set(events), key=lambda e: (e.time_s, e.pred, e.succ))
+        fields = {}
+
+        def travel(a: Point, b: Point) -> float:
+            key = (round(b[0], 2), round(b[1], 2))
+            if key not in fields:
+                fields[key] = nav.field(b)
+            f = fields[key]
+            return math.inf if f is None else f.distance_to(a) / speed * op.config.nav_slack
+
+        plan = None
+        if len(self.ring) >= 2 and events:
+            try:
+                plan = reinsertion_plan(now, 0.0, positions, events, travel, lambda a, b: [b], ring=self.ring)
+            except ValueError:
+                plan = None
+        changes: List[RingChange] = []
+        if plan is None or not plan.feasible:
+            # No spread meeting can be joined in time (eq. 8 fails for all):
+            # the robot explores alone, outside the ring ("-" = no neighbour),
+            # and brings its data home by itself.
+            # The project's fallback: the released robots come to the operator
+            # and join the ring behind the next messenger, whose plan is fresh.
+            for name in released:
+                changes.append(RingChange(name, now, pred="-", succ="-", drop_partner="*",
+                                          events=(PlanEvent("return", "operator", op.here, now),),
+                                          task_id=rec.task_id))
+                if name not in self.waiting:
+                    self.waiting.append(name)
+            for c in changes:
+                self._change(c)
+            op.log.add(now, "reinsertion_deferred", task_id=rec.task_id,
+                       reason=plan.reason if plan is not None else "no spread ring")
+            return changes
+        by_robot: Dict[str, List[PlanEvent]] = {}
+        for ev in plan.events:
+            by_robot.setdefault(ev.pred, []).append(PlanEvent("meet", ev.succ, tuple(ev.point), ev.time_s))
+            by_robot.setdefault(ev.succ, []).append(PlanEvent("meet", ev.pred, tuple(ev.point), ev.time_s))
+        new_ring = plan.new_ring
+        for name in released:
+            pred, succ = ring_neighbours(new_ring, name)
+            changes.append(RingChange(name, now, pred=pred, succ=succ, drop_partner="*",
+                                      events=tuple(by_robot.get(name, ())), task_id=rec.task_id))
+        j_star, j_next = plan.j_star, plan.j_next
+        first, last = plan.order[0], plan.order[-1]
+        changes.append(RingChange(j_star, now, succ=first, drop_partner=j_next,
+                                  events=tuple(e for e in by_robot.get(j_star, ()) if e.partner == first),
+                                  task_id=rec.task_id))
+        changes.append(RingChange(j_next, now, pred=last, drop_partner=j_star,
+                                  events=tuple(e for e in by_robot.get(j_next, ()) if e.partner == last),
+                                  task_id=rec.task_id))
+        self.ring = list(new_ring)
+        for c in changes:
+            self._change(c)
+        op.log.add(now, "reinsertion", task_id=rec.task_id, j_star=j_star, j_next=j_next, order=list(plan.order))
+        return changes
+
+    def _unservable(self, rec: TaskRecord, reason: str) -> None:
+        rec.status = "unservable"
+        rec.reason = reason
+        self.op.log.add(self.op.now, "task_unservable", task_id=rec.task_id, reason=reason)
+
+    def active_roles(self) -> Tuple[RelayAssignment, ...]:
+        out = []
+        for rec in self.tasks.values():
+            if rec.status in ("assigned", "active"):
+                out.extend(rec.roles[n] for n in sorted(rec.roles))
+        return tuple(out)
+
+    def news(self) -> Tuple[TaskNews, ...]:
+        return tuple(self.tasks[k].news(self.op.now) for k in sorted(self.tasks))

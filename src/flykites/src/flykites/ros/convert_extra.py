@@ -1,0 +1,156 @@
+"""Conversions the ROS nodes need beyond :mod:`flykites.ros.convert`.
+
+* agent events <-> ``flykites_msgs/AgentEvent`` (data as a JSON object);
+* task detections <-> ``flykites_msgs/TaskDetection``;
+* paths (waypoints in metres) <-> ``nav_msgs/Path``;
+* occupancy grids as *numpy* messages (``rospy.numpy_msg``): the cells are
+  serialised straight from the int8 array instead of through a Python list,
+  which is what makes whole 650 x 570 maps at several hertz affordable.
+
+Only this module and the node modules import rospy-side message classes.
+"""
+
+import json
+import math
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+import genpy
+from geometry_msgs.msg import Point as PointMsg
+from geometry_msgs.msg import Pose as PoseMsg
+from geometry_msgs.msg import PoseStamped, Quaternion
+from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
+from rospy.numpy_msg import numpy_msg
+
+import flykites_msgs.msg as fm
+
+from flykites.agents.interface import AgentEvent, TaskDetection
+from flykites.ros.convert import MAP_FRAME, make_header, point_from_msg, point_to_msg
+
+Point = Tuple[float, float]
+
+NumpyOccupancyGrid = numpy_msg(OccupancyGrid)
+
+
+# --------------------------------------------------------------------------- events
+
+def _plain(value: Any) -> Any:
+    """A JSON-ready copy of ``value`` (tuples -> lists, numpy scalars/arrays -> Python)."""
+    if isinstance(value, (str, bool)) or value is None:
+        return value
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return str(value)
+
+
+def event_to_msg(ev: AgentEvent) -> fm.AgentEvent:
+    """interface.AgentEvent -> flykites_msgs/AgentEvent (``data`` a JSON object, keys sorted)."""
+    data = {k: _plain(v) for k, v in ev.data}
+    return fm.AgentEvent(header=make_header(ev.time_s), time_s=float(ev.time_s), agent=ev.agent,
+                         kind=ev.kind, data=json.dumps(data, sort_keys=True))
+
+
+def event_from_msg(msg: fm.AgentEvent) -> AgentEvent:
+    """Inverse of :func:`event_to_msg`; JSON lists come back as tuples (points)."""
+    raw = json.loads(msg.data) if msg.data else {}
+
+    def back(v: Any) -> Any:
+        return tuple(back(x) for x in v) if isinstance(v, list) else v
+
+    return AgentEvent(float(msg.time_s), msg.agent, msg.kind,
+                      tuple(sorted((k, back(v)) for k, v in raw.items())))
+
+
+# --------------------------------------------------------------------------- detections
+
+def detection_to_msg(det: TaskDetection, robot: str, stamp_s: float) -> fm.TaskDetection:
+    return fm.TaskDetection(header=make_header(stamp_s, MAP_FRAME), task_id=int(det.task_id),
+                            location=point_to_msg(det.location), robot=robot)
+
+
+def detection_from_msg(msg: fm.TaskDetection) -> TaskDetection:
+    return TaskDetection(int(msg.task_id), point_from_msg(msg.location))
+
+
+# --------------------------------------------------------------------------- paths
+
+def path_to_msg(points: Sequence[Point], stamp_s: float = 0.0, frame_id: str = MAP_FRAME) -> Path:
+    """Waypoints (x, y) in metres -> nav_msgs/Path (identity orientations)."""
+    header = make_header(stamp_s, frame_id)
+    poses = [PoseStamped(header=header,
+                         pose=PoseMsg(position=PointMsg(x=float(x), y=float(y), z=0.0),
+                                      orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+             for x, y in points]
+    return Path(header=header, poses=poses)
+
+
+def path_from_msg(msg: Path) -> List[Point]:
+    return [(float(p.pose.position.x), float(p.pose.position.y)) for p in msg.poses]
+
+
+# --------------------------------------------------------------------------- numpy grids
+
+def grid_msg_np(data: np.ndarray, resolution: float, origin: Point, stamp_s: float = 0.0,
+                frame_id: str = MAP_FRAME):
+    """An OccupancyGrid (numpy_msg class) whose ``data`` is the int8 array itself.
+
+    ``data``: (h, w) int8, row 0 at the bottom; ``origin``: corner of cell (0, 0) in metres.
+    Publish it on a publisher created with :data:`NumpyOccupancyGrid`.
+    """
+    data = np.ascontiguousarray(data, dtype=np.int8)
+    height, width = data.shape
+    stamp = genpy.Time.from_sec(max(float(stamp_s), 0.0))
+    info = MapMetaData(map_load_time=stamp, resolution=float(resolution), width=int(width),
+                       height=int(height),
+                       origin=PoseMsg(position=PointMsg(x=float(origin[0]), y=float(origin[1]), z=0.0),
+                                      orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+    return NumpyOccupancyGrid(header=make_header(stamp_s, frame_id), info=info, data=data.ravel())
+
+
+def grid_array_np(msg) -> np.ndarray:
+    """The cells of an OccupancyGrid (numpy or plain message), int8 (height, width)."""
+    return np.asarray(msg.data, dtype=np.int8).reshape(int(msg.info.height), int(msg.info.width))
+
+
+def grid_geometry(msg) -> Tuple[Tuple[int, int], float, Point]:
+    """(shape (h, w), resolution m/cell, origin (x, y) m) of an OccupancyGrid."""
+    res = float("%.7g" % msg.info.resolution)   # float32 on the wire
+    return ((int(msg.info.height), int(msg.info.width)), res,
+            (float(msg.info.origin.position.x), float(msg.info.origin.position.y)))
+
+
+def to_mission_frame(cells: np.ndarray, resolution: float, origin: Point,
+                     shape: Tuple[int, int], mission_res: float, mission_origin: Point) -> np.ndarray:
+    """Place a map of another extent (e.g. gmapping's growing map) into the mission grid.
+
+    Values are normalised to -1/0/100 (gmapping's probabilities: >= 50 occupied,
+    0..49 free).  The resolutions must agree; the offset is rounded to whole cells
+    and what falls outside the mission grid is dropped.  Returns int8 ``shape``.
+    """
+    if abs(resolution - mission_res) > 1e-6:
+        raise ValueError("map resolution %.4f m differs from the mission's %.4f m" % (resolution, mission_res))
+    src = np.where(cells < 0, -1, np.where(cells >= 50, 100, 0)).astype(np.int8)
+    out = np.full(shape, -1, dtype=np.int8)
+    dr = int(round((origin[1] - mission_origin[1]) / mission_res))
+    dc = int(round((origin[0] - mission_origin[0]) / mission_res))
+    h, w = src.shape
+    r0, c0 = max(dr, 0), max(dc, 0)
+    r1, c1 = min(dr + h, shape[0]), min(dc + w, shape[1])
+    if r0 < r1 and c0 < c1:
+        out[r0:r1, c0:c1] = src[r0 - dr:r1 - dr, c0 - dc:c1 - dc]
+    return out
+
+
+__all__ = ["NumpyOccupancyGrid", "event_to_msg", "event_from_msg", "detection_to_msg",
+           "detection_from_msg", "path_to_msg", "path_from_msg", "grid_msg_np", "grid_array_np",
+           "grid_geometry", "to_mission_frame"]

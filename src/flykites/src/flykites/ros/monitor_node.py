@@ -1,0 +1,297 @@
+"""``flykites_monitor``: the key metrics of ``flykites run``, computed from ROS topics.
+
+It reads the truth (``/world/map``, ``/world/start``), the robots' sensed maps
+(``/robot_<i>/map``), the operator's map (``/operator/flykites/map``), the
+agents' events (``/flykites/events``) and task detections, and never talks to
+an agent.  Times are the message stamps (mission time).
+
+Metrics (same keys as :mod:`flykites.sim.metrics` where they exist):
+coverage of the operator's map and of the union of the robot maps against the
+reachable free area (:func:`flykites.mapping.reachable_mask`), the first times
+they reach ``coverage_goal`` (``operator_map_time_s``, ``exploration_time_s``),
+meetings, spontaneous meetings, missed meetings, returns, replans, planner
+calls with their wall-time percentiles, the longest operator update gap, and
+one entry per task with the first time of every task event.
+
+Parameters: ``~robots``, ``~out`` (metrics.json path, "" = none),
+``~shutdown_on_done`` (end the node, and with ``required="true"`` the launch,
+once the operator holds the map), ``~time_limit_s`` (sim; also ends it),
+``~world_name``, ``~seed``.  Publishes ``/flykites/monitor/status``
+(flykites_msgs/MissionStatus) every second of mission time.
+"""
+
+import json
+import math
+import os
+import threading
+import time
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from flykites.agents.interface import AgentEvent
+from flykites.grid import Grid
+from flykites.mapping import coverage, known_free_area_m2, reachable_mask
+
+Point = Tuple[float, float]
+
+
+def _percentile(values: List[float], q: float) -> Optional[float]:
+    return float(np.percentile(values, q)) if values else None
+
+
+class MissionMonitor:
+    """Metrics from maps and events (pure; fed by :class:`MonitorNode` or a test).
+
+    Args:
+        truth: ground-truth grid.
+        start: deployment point (m); the reachable area is counted from it.
+        radius_m: robot radius (m).
+        coverage_goal: share (0..1) that counts as explored.
+    """
+
+    def __init__(self, truth: Grid, start: Point, radius_m: float, coverage_goal: float = 0.99) -> None:
+        self.truth = truth
+        self.reachable = reachable_mask(truth, start, radius_m)
+        self.goal = coverage_goal
+        self.union = np.full(truth.shape, -1, dtype=np.int8)
+        self.operator_map = np.full(truth.shape, -1, dtype=np.int8)
+        self.fleet_cov = 0.0
+        self.operator_cov = 0.0
+        self.exploration_time_s: Optional[float] = None
+        self.operator_map_time_s: Optional[float] = None
+        self.events: List[AgentEvent] = []
+        self.detections: Dict[int, Tuple[str, float]] = {}
+        self.last_time_s = 0.0
+
+    def _tick(self, t: float) -> None:
+        self.last_time_s = max(self.last_time_s, t)
+
+    def robot_map(self, data: np.ndarray, t: float) -> None:
+        """A robot's sensed map at mission time ``t`` (s); int8 (h, w) of the truth's shape."""
+        np.maximum(self.union, data, out=self.union)
+        self.fleet_cov = coverage(self.union, self.reachable)
+        if self.exploration_time_s is None and self.fleet_cov >= self.goal:
+            self.exploration_time_s = t
+        self._tick(t)
+
+    def operator_map_at(self, data: np.ndarray, t: float) -> None:
+        """The operator's map M_h at mission time ``t`` (s)."""
+        self.operator_map = np.array(data, dtype=np.int8, copy=True)
+        self.operator_cov = coverage(self.operator_map, self.reachable)
+        if self.operator_map_time_s is None and self.operator_cov >= self.goal:
+            self.operator_map_time_s = t
+        self._tick(t)
+
+    def event(self, ev: AgentEvent) -> None:
+        self.events.append(ev)
+        self._tick(ev.time_s)
+
+    def detection(self, task_id: int, robot: str, t: float) -> None:
+        if task_id not in self.detections:
+            self.detections[task_id] = (robot, t)
+
+    @property
+    def done(self) -> bool:
+        return self.operator_map_time_s is not None
+
+    def metrics(self, wall_s: Optional[float] = None, **extra: Any) -> Dict[str, Any]:
+        """The metrics dict (JSON-ready); ``extra`` keys are added as given."""
+        kinds: Dict[str, int] = {}
+        for ev in self.events:
+            kinds[ev.kind] = kinds.get(ev.kind, 0) + 1
+        planner_ms = [float(ev.get("wall_ms")) for ev in self.events
+                      if ev.kind == "planner_call" and ev.get("wall_ms") is not None]
+        res = self.truth.resolution
+        updates = sorted(ev.time_s for ev in self.events if ev.kind == "operator_update")
+        gap = round(float(np.diff([0.0] + updates).max()), 2) if updates else None
+        sim_s = self.last_time_s
+        out = dict(extra)
+        out.update({
+            "reachable_area_m2": round(float(np.count_nonzero(self.reachable)) * res * res, 2),
+            "explored_area_m2": round(known_free_area_m2(self.union, res, self.reachable), 2),
+            "operator_area_m2": round(known_free_area_m2(self.operator_map, res, self.reachable), 2),
+            "fleet_coverage": round(self.fleet_cov, 4),
+            "operator_coverage": round(self.operator_cov, 4),
+            "exploration_time_s": self.exploration_time_s,
+            "operator_map_time_s": self.operator_map_time_s,
+            "tasks": self.task_entries(),
+            "meetings": kinds.get("meeting", 0),
+            "spontaneous_meetings": kinds.get("spontaneous_meeting", 0),
+            "missed_meetings": kinds.get("meeting_missed", 0),
+            "returns": kinds.get("return", 0),
+            "replans": kinds.get("replan", 0),
+            "max_operator_update_gap_s": gap,
+            "planner_calls": len(planner_ms),
+            "planner_ms_p50": _percentile(planner_ms, 50),
+            "planner_ms_p95": _percentile(planner_ms, 95),
+            "planner_ms_max": max(planner_ms) if planner_ms else None,
+            "events": dict(sorted(kinds.items())),
+            "sim_s": round(sim_s, 2),
+        })
+        if wall_s is not None:
+            out["wall_s"] = round(wall_s, 3)
+            out["rtf"] = round(sim_s / wall_s, 2) if wall_s > 0 else None
+        return out
+
+    def task_entries(self) -> List[Dict[str, Any]]:
+        """Per task: who saw it first and when, and the first time of each task event kind."""
+        by_task: Dict[int, Dict[str, float]] = {}
+        for ev in self.events:
+            tid = ev.get("task_id")
+            if tid is None:
+                continue
+            slot = by_task.setdefault(int(tid), {})
+            slot.setdefault(ev.kind, ev.time_s)
+        out = []
+        for tid in sorted(set(by_task) | set(self.detections)):
+            robot, seen = self.detections.get(tid, (None, None))
+            out.append({"id": tid, "robot": robot, "discovered_s": seen,
+                        "events": dict(sorted(by_task.get(tid, {}).items()))})
+        return out
+
+
+def write_metrics(path: str, metrics: Dict[str, Any]) -> None:
+    """Write ``metrics`` as JSON atomically (a reader never sees half a file)."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(metrics, fh, indent=2, sort_keys=True)
+    os.replace(tmp, path)
+
+
+class MonitorNode:
+    """The rospy side of :class:`MissionMonitor`."""
+
+    def __init__(self, rospy, robots: Sequence[str], config, out: str, shutdown_on_done: bool,
+                 time_limit_s: float, extra: Dict[str, Any]) -> None:
+        from geometry_msgs.msg import PointStamped
+        from std_msgs.msg import String
+
+        import flykites_msgs.msg as fm
+
+        from .convert_extra import NumpyOccupancyGrid, grid_array_np, grid_geometry
+
+        self.rospy = rospy
+        self.robots = list(robots)
+        self.out = out
+        self.shutdown_on_done = shutdown_on_done
+        self.time_limit_s = time_limit_s
+        self.extra = dict(extra)
+        self.lock = threading.Lock()
+        self.written = False
+        self.modes: Dict[str, str] = {}
+        self._fm = fm
+        truth_msg = rospy.wait_for_message("/world/map", NumpyOccupancyGrid)
+        shape, res, origin = grid_geometry(truth_msg)
+        truth = Grid(grid_array_np(truth_msg).copy(), res, origin)
+        start = rospy.get_param("~start", None)
+        if start is None:
+            p = rospy.wait_for_message("/world/start", PointStamped).point
+            start = (p.x, p.y)
+        self.core = MissionMonitor(truth, (float(start[0]), float(start[1])), config.robot_radius_m,
+                                   config.coverage_goal)
+        self._grid_array = grid_array_np
+        self.wall0: Optional[float] = None
+        self.status_pub = rospy.Publisher("/flykites/monitor/status", fm.MissionStatus, queue_size=2, latch=True)
+        self.subs = [rospy.Subscriber("/flykites/events", fm.AgentEvent, self._on_event, queue_size=500),
+                     rospy.Subscriber("/operator/flykites/map", NumpyOccupancyGrid, self._on_operator_map,
+                                      queue_size=5)]
+        for n in self.robots:
+            self.subs.append(rospy.Subscriber("/%s/map" % n, NumpyOccupancyGrid, self._on_robot_map,
+                                              queue_size=5))
+            self.subs.append(rospy.Subscriber("/%s/detections" % n, fm.TaskDetection, self._on_detection,
+                                              queue_size=20))
+            self.subs.append(rospy.Subscriber("/%s/flykites/mode" % n, String, self._on_mode, callback_args=n,
+                                              queue_size=2))
+        rospy.on_shutdown(self.write)
+        self.timer = rospy.Timer(rospy.Duration(1.0), self._on_timer)
+
+    def _stamp(self, msg) -> float:
+        return msg.header.stamp.to_sec()
+
+    def _started(self) -> None:
+        if self.wall0 is None and self.rospy.get_rostime().to_sec() > 0.0:
+            self.wall0 = time.monotonic()
+
+    def _on_event(self, msg) -> None:
+        from .convert_extra import event_from_msg
+        with self.lock:
+            self.core.event(event_from_msg(msg))
+
+    def _on_robot_map(self, msg) -> None:
+        with self.lock:
+            self._started()
+            self.core.robot_map(self._grid_array(msg), self._stamp(msg))
+
+    def _on_operator_map(self, msg) -> None:
+        with self.lock:
+            self._started()
+            self.core.operator_map_at(self._grid_array(msg), self._stamp(msg))
+
+    def _on_detection(self, msg) -> None:
+        with self.lock:
+            self.core.detection(int(msg.task_id), msg.robot, self._stamp(msg))
+
+    def _on_mode(self, msg, name: str) -> None:
+        self.modes[name] = msg.data
+
+    def metrics(self) -> Dict[str, Any]:
+        wall = time.monotonic() - self.wall0 if self.wall0 is not None else None
+        with self.lock:
+            return self.core.metrics(wall, **self.extra)
+
+    def write(self) -> None:
+        if self.out and not self.written:
+            write_metrics(self.out, self.metrics())
+            self.written = True
+        events_out = self.rospy.get_param("~events_out", "")
+        if events_out:
+            with self.lock:
+                rows = [{"time_s": e.time_s, "agent": e.agent, "kind": e.kind, "data": dict(e.data)}
+                        for e in self.core.events]
+            with open(events_out, "w") as fh:
+                json.dump(rows, fh, default=str)
+
+    def _on_timer(self, _event) -> None:
+        from .convert import make_header
+        now = self.rospy.get_rostime().to_sec()
+        self._started()
+        with self.lock:
+            self.core._tick(now)
+            msg = self._fm.MissionStatus(header=make_header(now), time_s=now,
+                                         explored_fleet=self.core.fleet_cov,
+                                         explored_operator=self.core.operator_cov,
+                                         robots=self.robots, modes=[self.modes.get(r, "") for r in self.robots])
+            done = self.core.done or now >= self.time_limit_s
+        self.status_pub.publish(msg)
+        if done and not self.written:
+            self.write()
+            self.rospy.loginfo("flykites_monitor: %s at t=%.1f s; metrics in %s",
+                               "operator holds the map" if self.core.done else "time limit", now,
+                               self.out or "(not written)")
+            if self.shutdown_on_done:
+                self.rospy.signal_shutdown("mission finished")
+
+
+def main(argv: Optional[Sequence[str]] = None) -> None:
+    """Entry point of the ``flykites_monitor`` node."""
+    import sys
+
+    import rospy
+
+    from .common import config_param, robot_names
+
+    rospy.init_node("flykites_monitor", argv=list(sys.argv if argv is None else argv))
+    config = config_param(rospy)
+    robots = robot_names(rospy.get_param("~robots", 8))
+    extra = {"world": rospy.get_param("~world_name", ""), "method": rospy.get_param("~method", "flykites"),
+             "robots": len(robots), "seed": int(rospy.get_param("~seed", 0)), "transport": "ros"}
+    MonitorNode(rospy, robots, config, rospy.get_param("~out", ""),
+                bool(rospy.get_param("~shutdown_on_done", False)),
+                float(rospy.get_param("~time_limit_s", config.time_limit_s)), extra)
+    rospy.spin()
+
+
+__all__ = ["MissionMonitor", "write_metrics", "MonitorNode", "main"]

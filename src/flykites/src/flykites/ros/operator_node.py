@@ -1,0 +1,129 @@
+"""``flykites_operator``: the :class:`flykites.agents.operator.FlyKitesOperator` over ROS.
+
+The same transport as :mod:`flykites.ros.robot_node` (namespace ``operator``;
+the operator has no range sensor, so no ``map`` nor ``detections`` input),
+plus:
+
+* services ``~confirm_task`` (ConfirmTask), ``~set_task_duration``
+  (SetTaskDuration), ``~declare_done`` (DeclareTaskDone), ``~reject_task``
+  (RejectTask) and ``~move`` (MoveOperator), under ``/operator/``; each calls
+  the operator method of the same purpose (``confirm_task(task_id, duration_s)``,
+  ``set_task_duration(task_id, duration_s)``, ``declare_done(task_id)``,
+  ``reject_task(task_id, reason)``, ``set_target((x, y))``) when the operator
+  object (or its ``desk``) has it, and answers ``ok=False`` with a message
+  otherwise;
+* ``/operator/flykites/map``: the operator's map M_h, published as soon as it
+  changes (checked every step) and at least every ``~map_period_s`` (1 s);
+* ``/flykites/status`` (flykites_msgs/MissionStatus) at 1 Hz: task news and
+  the robots' modes as the operator knows them.  ``explored_*`` are -1: the
+  operator has no ground truth (the monitor publishes the true shares on
+  ``/flykites/monitor/status``).
+"""
+
+from typing import Any, Callable, Optional, Sequence, Tuple
+
+from flykites.agents.interface import OPERATOR
+
+from .robot_node import AgentNode
+
+
+def find_method(agent: Any, name: str) -> Optional[Callable]:
+    """``agent.<name>`` or ``agent.desk.<name>`` (the task desk), else None."""
+    for owner in (agent, getattr(agent, "desk", None)):
+        fn = getattr(owner, name, None) if owner is not None else None
+        if callable(fn):
+            return fn
+    return None
+
+
+def call_operator(agent: Any, method: str, *args: Any) -> Tuple[bool, str]:
+    """Call an optional operator method; (ok, message).  A method returning False
+    (or raising ValueError/KeyError) is a refusal."""
+    fn = find_method(agent, method)
+    if fn is None:
+        return False, "the operator has no %s()" % method
+    try:
+        result = fn(*args)
+    except (ValueError, KeyError, TypeError) as exc:
+        return False, "%s: %s" % (method, exc)
+    if result is False:
+        return False, "%s refused" % method
+    return True, "" if result in (None, True) else str(result)
+
+
+class OperatorNode(AgentNode):
+    def __init__(self, rospy, agent, setup, config, map_period_s: float = 1.0) -> None:
+        super().__init__(rospy, agent, setup, config, OPERATOR, senses=False, map_period_s=map_period_s)
+        import flykites_msgs.msg as fm
+        import flykites_msgs.srv as fs
+
+        self._fm = fm
+        self.status_pub = rospy.Publisher("/flykites/status", fm.MissionStatus, queue_size=2, latch=True)
+        self.next_status_s = 0.0
+        ns = "/" + OPERATOR + "/"
+        self.services = [
+            rospy.Service(ns + "confirm_task", fs.ConfirmTask,
+                          lambda r: self._serve(fs.ConfirmTaskResponse, "confirm_task",
+                                                int(r.task_id), float(r.duration_s))),
+            rospy.Service(ns + "set_task_duration", fs.SetTaskDuration,
+                          lambda r: self._serve(fs.SetTaskDurationResponse, "set_task_duration",
+                                                int(r.task_id), float(r.duration_s))),
+            rospy.Service(ns + "declare_done", fs.DeclareTaskDone,
+                          lambda r: self._serve(fs.DeclareTaskDoneResponse, "declare_done", int(r.task_id))),
+            rospy.Service(ns + "reject_task", fs.RejectTask,
+                          lambda r: self._serve(fs.RejectTaskResponse, "reject_task", int(r.task_id),
+                                                str(r.reason))),
+            rospy.Service(ns + "move", fs.MoveOperator,
+                          lambda r: self._serve(fs.MoveOperatorResponse, "set_target",
+                                                (float(r.target.x), float(r.target.y)))),
+        ]
+
+    def _serve(self, response_type, method: str, *args: Any):
+        with self.lock:     # never concurrently with a step
+            ok, message = call_operator(self.agent, method, *args)
+        return response_type(ok=ok, message=message)
+
+    def after_step(self, now: float) -> None:
+        # The operator's map is what the monitor times (operator_map_time_s): publish it
+        # at the step it changed, not a period later.
+        version = getattr(getattr(self.agent, "knowledge", None), "version", None)
+        if version is not None and version != getattr(self, "_map_version", None):
+            self._map_version = version
+            self.next_map_s = now
+        super().after_step(now)
+        if now >= self.next_status_s:
+            self.next_status_s = now + 1.0
+            self.status_pub.publish(self.status(now))
+
+    def status(self, now: float):
+        from .convert import make_header, task_news_to_msg
+        fm = self._fm
+        tasks = getattr(self.agent, "tasks", {}) or {}
+        states = getattr(self.agent, "states", {}) or {}
+        robots = [r for r in self.setup.robots]
+        modes = [states[r].mode if r in states else "unknown" for r in robots]
+        return fm.MissionStatus(header=make_header(now), time_s=now, explored_fleet=-1.0,
+                                explored_operator=-1.0,
+                                tasks=[task_news_to_msg(tasks[k]) for k in sorted(tasks)],
+                                robots=robots, modes=modes)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> None:
+    """Entry point of the ``flykites_operator`` node."""
+    import sys
+
+    import rospy
+
+    from .common import build_agents, config_param, robot_names
+    from .robot_node import setup_from_ros
+
+    rospy.init_node("flykites_operator", argv=list(sys.argv if argv is None else argv))
+    config = config_param(rospy)
+    robots = robot_names(rospy.get_param("~robots", 8))
+    setup = setup_from_ros(rospy, robots)
+    agents = build_agents(rospy.get_param("~method", "flykites"), setup, config, int(rospy.get_param("~seed", 0)))
+    OperatorNode(rospy, agents[OPERATOR], setup, config, float(rospy.get_param("~map_period_s", 1.0)))
+    rospy.spin()
+
+
+__all__ = ["find_method", "call_operator", "OperatorNode", "main"]
