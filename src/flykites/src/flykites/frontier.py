@@ -15,14 +15,13 @@ from dataclasses import dataclass
 from typing import List, Sequence, Tuple
 
 import numpy as np
-from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from .grid import FREE, UNKNOWN
 from .nav import NavGraph, _segments_clear
 
 Point = Tuple[float, float]
-
-_EIGHT = np.ones((3, 3), dtype=bool)
 
 
 @dataclass(eq=False)
@@ -63,6 +62,34 @@ def frontier_cells(map_data: np.ndarray) -> np.ndarray:
     near[:, 1:] |= unknown[:, :-1]
     near[:, :-1] |= unknown[:, 1:]
     return near & (data == FREE)
+
+
+def _label_cells(mask: np.ndarray, flat: np.ndarray) -> Tuple[np.ndarray, int]:
+    """8-connected component labels 1..n of the True cells of ``mask`` (H, W).
+
+    ``flat``: their flat indices, ascending.  Returns (labels (k,) int, n).
+    The same partition as ``scipy.ndimage.label(mask, structure=ones((3, 3)))``
+    (labels numbered by first cell in row-major order), found as connected
+    components of the sparse graph of the few frontier cells: labelling the
+    whole map costs more than the frontier cells are.
+    """
+    h, w = mask.shape
+    k = flat.size
+    rows, cols = np.divmod(flat, w)
+    src, dst = [], []
+    # the four "forward" neighbours (right, up-left, up, up-right) cover every 8-adjacent pair
+    for dr, dc in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        r, c = rows + dr, cols + dc
+        ok = (r < h) & (c >= 0) & (c < w)
+        idx = np.flatnonzero(ok)
+        hit = mask.reshape(-1)[r[idx] * w + c[idx]]
+        idx = idx[hit]
+        src.append(idx)
+        dst.append(np.searchsorted(flat, r[idx] * w + c[idx]))
+    a, b = np.concatenate(src), np.concatenate(dst)
+    graph = coo_matrix((np.ones(a.size, dtype=np.int8), (a, b)), shape=(k, k))
+    n, labels = connected_components(graph, directed=False)
+    return labels + 1, int(n)
 
 
 def _box_counts(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray, half: int) -> np.ndarray:
@@ -133,14 +160,11 @@ def find_frontiers(map_data: np.ndarray, nav: NavGraph, resolution: float, origi
     """
     data = np.asarray(map_data)
     fc = frontier_cells(data)
-    rows, cols = np.nonzero(fc)
-    if rows.size == 0 or nav.n_nodes == 0:
+    flat = np.flatnonzero(fc)
+    if flat.size == 0 or nav.n_nodes == 0:
         return []
-    # label only the bounding box of the frontier cells (8-connected clusters)
-    r_lo, c_lo = int(rows.min()), int(cols.min())
-    box = fc[r_lo:int(rows.max()) + 1, c_lo:int(cols.max()) + 1]
-    labels, n_labels = ndimage.label(box, structure=_EIGHT)
-    lab = labels[rows - r_lo, cols - c_lo]
+    rows, cols = np.divmod(flat, data.shape[1])
+    lab, n_labels = _label_cells(fc, flat)
     sizes = np.bincount(lab, minlength=n_labels + 1)
     keep = sizes[lab] >= min_cells
     rows, cols, lab = rows[keep], cols[keep], lab[keep]

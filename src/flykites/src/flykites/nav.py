@@ -344,7 +344,8 @@ class NavGraph:
         node_of, dir_of = edge >> 3, edge & 7
         step = np.array([di * wl + dj for di, dj in _DIRS], dtype=np.int64)
         indices = index[lin[node_of] + step[dir_of]].astype(np.int32)
-        indptr = np.searchsorted(edge, 8 * np.arange(n + 1, dtype=np.int64)).astype(np.int32)
+        indptr = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.bincount(node_of, minlength=n), out=indptr[1:])
         self.graph = csr_matrix((wts[dir_of], indices, indptr), shape=(n, n))
 
     @classmethod
@@ -437,6 +438,8 @@ class NavGraph:
         hl, wl = self.lattice_shape
         rows, cols = _cells_of(pts, self.resolution, self.origin)
         reach = int(math.ceil(max_m / (s * self.resolution))) + 1
+        if k == 1:
+            return self._snap_one(pts, int(rows[0]), int(cols[0]), reach, max_m)
         span = np.arange(-reach, reach + 1)
         li = ((rows - off) // s)[:, None, None] + span[None, :, None]
         lj = ((cols - off) // s)[:, None, None] + span[None, None, :]
@@ -465,6 +468,35 @@ class NavGraph:
         best = order[first]
         nodes[owner[best]] = cand[best]
         legs[owner[best]] = dist[best]
+        return nodes, legs
+
+    def _snap_one(self, pts: np.ndarray, row: int, col: int, reach: int,
+                  max_m: float) -> Tuple[np.ndarray, np.ndarray]:
+        """:meth:`_snap_many` of one point (1, 2) in fine cell (row, col): the
+        lattice window is a slice, and the same nearest clear node wins."""
+        nodes = np.full(1, -1, dtype=np.int64)
+        legs = np.full(1, np.inf)
+        s, off = self.stride, self.offset
+        hl, wl = self.lattice_shape
+        i0, j0 = (row - off) // s, (col - off) // s
+        window = self.node_index[max(i0 - reach, 0):max(min(i0 + reach + 1, hl), 0),
+                                 max(j0 - reach, 0):max(min(j0 + reach + 1, wl), 0)]
+        cand = window[window >= 0]
+        if cand.size == 0:
+            return nodes, legs
+        dist = np.hypot(*(self.node_points[cand] - pts[[0] * cand.size]).T)
+        near = dist <= max_m
+        cand, dist = cand[near], dist[near]
+        if cand.size == 0:
+            return nodes, legs
+        ends = self.node_cells[cand]
+        clear = _segments_clear(self.trav, np.full(cand.size, row), np.full(cand.size, col),
+                                ends[:, 0], ends[:, 1])
+        cand, dist = cand[clear], dist[clear]
+        if cand.size == 0:
+            return nodes, legs
+        best = np.lexsort((cand, dist))[0]
+        nodes[0], legs[0] = cand[best], dist[best]
         return nodes, legs
 
     def snap(self, point: Point, max_m: float = 1.5) -> Optional[int]:

@@ -127,6 +127,13 @@ class FlyKitesOperator:
     def _after_update(self, src: str) -> None:
         """A robot's data arrived: serve a task through it, or follow the fleet."""
         if self.serves_tasks:
+            st = self.states.get(src)
+            if st is not None and src not in self.desk.busy and src not in self.desk.waiting and \
+                    not any(e.kind == "meet" for e in st.plan) and st.stamp_s >= self.now - 5.0:
+                # A robot with no meeting left is off the ring: it waits here to be re-inserted.
+                self.desk.waiting.append(src)
+                if src in self.desk.ring:
+                    self.desk.ring.remove(src)
             if src not in self.desk.busy:
                 self.desk.insert_waiting(src)
             self.desk.try_assign(src)

@@ -476,7 +476,10 @@ class FlyKitesRobot:
         for partner in (self.succ, self.pred):
             if partner in ("", "-") or (partner == self.pred and partner not in ra.chain):
                 continue
-            meets = [e for e in self.plan if e.kind == "meet" and e.partner == partner]
+            # A handover further off than T_h would hold the chain up: the
+            # decision reaches that neighbour with the fleet's data anyway.
+            meets = [e for e in self.plan if e.kind == "meet" and e.partner == partner
+                     and e.time_s <= self.now + self.config.return_latency_s]
             if meets:
                 keep.append(min(meets, key=lambda e: e.time_s))
         self.plan = [] if direct else keep
@@ -540,8 +543,9 @@ class FlyKitesRobot:
             self.applied_change_s = -math.inf
             self._apply_ring_change(change)
         else:
-            self.pred = self.succ = ""     # nobody to rejoin: explore alone, bring data home
-            self.plan = []
+            # Nobody to rejoin: bring our data home; the operator puts us back.
+            self.pred = self.succ = ""
+            self.plan = [PlanEvent("return", OPERATOR, self._operator_point(), self.now)]
         if notice is not None:
             for ra in notice.relays:
                 if ra.robot == self.name:
@@ -604,6 +608,13 @@ class FlyKitesRobot:
     def _move(self, obs: Observation, actions: List) -> None:
         now = self.now
         ev = self.next_event()
+        if ev is None and self.role is None and len(self.setup.robots) > 1 and \
+                distance(self.here, self._operator_point()) > self.config.link_range_m:
+            # No confirmed event left (our ring neighbours left, or we were
+            # released with nothing to join): go home, the operator re-inserts us.
+            self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
+            self.log.add(now, "orphan_return")
+            ev = self.next_event()
         goal = self.driver.goal
         idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
         if obs.nav == NavStatus.FAILED:

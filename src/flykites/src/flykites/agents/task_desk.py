@@ -194,10 +194,19 @@ class TaskDesk:
         return rec.chain[-1] if rec.chain else None
 
     def pending_notices(self) -> List[Tuple[str, ChainNotice]]:
+        """Notices still being sent down finished chains; they carry every
+        role given since to a robot of that chain (a new task may have been
+        assigned to it after the notice was first made)."""
         out = []
+        roles = self.active_roles()
         for rec in self.tasks.values():
             if rec.notice is not None and self.op.now <= rec.notice_until and rec.chain:
-                out.append((rec.chain[-1], rec.notice))
+                mine = tuple(r for r in roles if r.robot in rec.chain and r.task_id != rec.task_id)
+                notice = rec.notice
+                if mine != notice.relays:
+                    notice = ChainNotice(notice.task_id, notice.status, notice.stamp_s, notice.ring_changes, mine)
+                    rec.notice = notice
+                out.append((rec.chain[-1], notice))
         return out
 
     # -- assignment (III-B) ----------------------------------------------------------------

@@ -15,7 +15,7 @@ Parameters every node understands (private unless noted):
 """
 
 from dataclasses import fields
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 

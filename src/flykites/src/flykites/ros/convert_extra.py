@@ -12,7 +12,7 @@ Only this module and the node modules import rospy-side message classes.
 
 import json
 import math
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, List, Sequence, Tuple
 
 import numpy as np
 

@@ -21,7 +21,6 @@ once the operator holds the map), ``~time_limit_s`` (sim; also ends it),
 """
 
 import json
-import math
 import os
 import threading
 import time

@@ -31,9 +31,8 @@ and the deployment point from ``/world/start``, or from the parameters
 ``~start`` ``[x, y]`` (a real robot has no world map).
 """
 
-import math
 import threading
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 

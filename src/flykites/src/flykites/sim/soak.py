@@ -1,0 +1,401 @@
+"""Soak testing: many seeded missions with injected faults, watched for failures.
+
+Each run is one ``flykites`` mission on one world with one seed, under a fault
+schedule (a file, or :func:`flykites.sim.faults.random_faults` seeded by the
+run's seed), in a worker process of its own pool.  A :class:`SoakWatch`
+observer looks at the true state after every engine step and reports:
+
+* ``deadlock``: for ``deadlock_s`` (300 s) of mission time before the mission
+  ended, neither the fleet's union map gained a known cell nor did any live
+  robot get more than 0.5 m from where it stood at the start of that stretch.
+* ``raised``: the run raised an exception (or its worker process died).
+* ``lost_map_data``: the operator's known area shrank between two samples; or,
+  at the end, the operator lacks more than ``lost_tolerance_m2`` of free cells
+  that a robot still alive at the end held at a meeting at least ``grace_s``
+  before the end.  This approximates "data that reached a meeting never
+  reached the operator": data of a meeting is allowed ``grace_s`` (default
+  300 s = 5 T_h) to travel to the operator, and only cells that are free in
+  the final truth and in the final reachable area count.
+* ``unserved_task``: a task without ``completed_s`` whose only reason is the
+  default "not served before the mission ended" (nobody declared it
+  unservable), counted only when the method's operator serves tasks
+  (``serves_tasks``); otherwise such tasks are listed as ``tasks_not_served``.
+
+Until the mission runner applies faults itself, the injector runs as an
+engine observer next to the watch (``run_mission(on_step=...)``): a fault then
+acts right after the motion of its step instead of before it, which shifts it
+by one step (0.5 s) and does not matter here.
+"""
+
+import json
+import math
+import os
+import tempfile
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict, dataclass, field
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from ..agents.interface import OPERATOR
+from ..errors import InputError
+
+FAILURE_KINDS = ("deadlock", "raised", "lost_map_data", "unserved_task")
+DEFAULT_UNSERVED = "not served before the mission ended"   # metrics' reason when nobody gave one
+MOVE_M = 0.5                  # a robot that got this far from its mark made progress
+CHECK_S = 5.0                 # the watch samples every 5 s of mission time
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One soak run (picklable: it crosses to a worker process)."""
+
+    world: str
+    seed: int
+    faults: str = "random"            # "random" or a fault file
+    robots: int = 8
+    time_limit_s: float = 3000.0
+    deadlock_s: float = 300.0
+    grace_s: float = 300.0
+    lost_tolerance_m2: float = 1.0
+    random_tasks: int = 3              # tasks placed when the world has no task file
+
+
+@dataclass
+class RunResult:
+    """What one run showed; ``failures`` holds kinds of :data:`FAILURE_KINDS`."""
+
+    world: str
+    seed: int
+    failures: List[str] = field(default_factory=list)
+    details: Dict[str, str] = field(default_factory=dict)
+    completed: bool = False
+    sim_s: float = 0.0
+    wall_s: float = 0.0
+    operator_coverage: float = 0.0
+    longest_stall_s: float = 0.0
+    missing_m2: float = 0.0
+    tasks: int = 0
+    tasks_not_served: int = 0
+    injected: List[Dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass
+class SoakReport:
+    runs: List[RunResult]
+    wall_s: float
+    settings: Dict[str, Any]
+
+    @property
+    def counts(self) -> Dict[str, int]:
+        """Runs showing each failure kind (a run may show several)."""
+        return {kind: sum(1 for r in self.runs if kind in r.failures) for kind in FAILURE_KINDS}
+
+    @property
+    def failed_runs(self) -> int:
+        return sum(1 for r in self.runs if r.failures)
+
+    def to_dict(self) -> Dict[str, Any]:
+        return {"settings": self.settings, "wall_s": round(self.wall_s, 2), "runs_total": len(self.runs),
+                "runs_failed": self.failed_runs, "counts": self.counts,
+                "runs": [asdict(r) for r in self.runs]}
+
+
+# ----------------------------------------------------------------------------- the watch
+
+class SoakWatch:
+    """Engine observer that detects deadlocks and lost map data (module docstring).
+
+    Args:
+        deadlock_s: a stall this long (s) is a deadlock.
+        grace_s: time (s) a meeting's data may take to reach the operator.
+        lost_tolerance_m2: missing area (m^2) that still counts as delivered.
+    """
+
+    def __init__(self, deadlock_s: float = 300.0, grace_s: float = 300.0,
+                 lost_tolerance_m2: float = 1.0) -> None:
+        self.deadlock_s = deadlock_s
+        self.grace_s = grace_s
+        self.lost_tolerance_m2 = lost_tolerance_m2
+        self.next_check_s = 0.0
+        self.mark_s = 0.0                      # start of the current stretch without progress
+        self.marks: Dict[str, Tuple[float, float]] = {}
+        self.union_known = -1
+        self.longest_stall_s = 0.0
+        self.deadlock_at_s: Optional[float] = None
+        self.operator_known = -1
+        self.shrank: List[Tuple[float, int, int]] = []    # (time, before, after) known cells
+        self._recorder: Any = None
+        self._seen_events = 0
+        # robot -> [(time, packed free mask)] of its map at its meetings (pruned, see _snapshot)
+        self.snapshots: Dict[str, List[Tuple[float, np.ndarray]]] = {}
+
+    def __call__(self, engine: Any) -> None:
+        now = engine.time_s
+        self._meetings(engine, now)
+        if now + 1e-9 < self.next_check_s:
+            return
+        self.next_check_s = now + CHECK_S
+        self._progress(engine, now)
+        operator = engine.agents.get(OPERATOR)
+        if operator is not None and hasattr(operator, "known_map"):
+            known = int(np.count_nonzero(operator.known_map() != -1))
+            if known < self.operator_known:
+                self.shrank.append((now, self.operator_known, known))
+            self.operator_known = known
+
+    def _progress(self, engine: Any, now: float) -> None:
+        union = int(np.count_nonzero(engine.union_map != -1))
+        robots = {n: b.xy for n, b in engine.bodies.items() if b.is_robot and b.alive}
+        moved = any(n not in self.marks or math.hypot(xy[0] - self.marks[n][0], xy[1] - self.marks[n][1]) > MOVE_M
+                    for n, xy in robots.items())
+        if union > self.union_known or moved:
+            self.union_known = union
+            self.marks = robots
+            self.mark_s = now
+            return
+        stall = now - self.mark_s
+        self.longest_stall_s = max(self.longest_stall_s, stall)
+        if stall >= self.deadlock_s and self.deadlock_at_s is None:
+            self.deadlock_at_s = self.mark_s
+
+    def _meetings(self, engine: Any, now: float) -> None:
+        if self._recorder is None:
+            from .recorder import Recorder
+            found = [o for o in engine.observers if isinstance(o, Recorder)]
+            if not found:
+                return
+            self._recorder = found[0]
+        events = self._recorder.trace.events
+        for ev in events[self._seen_events:]:
+            if ev.kind in ("meeting", "spontaneous_meeting") and ev.agent in engine.agents:
+                self._snapshot(ev.agent, now, engine.agents[ev.agent].known_map())
+        self._seen_events = len(events)
+
+    def _snapshot(self, name: str, now: float, grid: np.ndarray) -> None:
+        """Keep every snapshot younger than ``grace_s`` and the newest older one:
+        whatever the end time, the newest snapshot at least ``grace_s`` before
+        it is kept."""
+        shots = self.snapshots.setdefault(name, [])
+        shots.append((now, np.packbits(grid == 0, axis=None)))
+        old = [k for k, (t, _) in enumerate(shots) if t <= now - self.grace_s]
+        if len(old) > 1:
+            del shots[:old[-1]]
+
+    def missing_cells(self, engine: Any, reachable: np.ndarray) -> np.ndarray:
+        """Free cells (bool, grid shape) that live robots held at a meeting at
+        least ``grace_s`` before now and that the operator does not know free."""
+        shape = engine.truth.data.shape
+        union = np.zeros(shape, dtype=bool)
+        end = engine.time_s
+        for name, shots in self.snapshots.items():
+            body = engine.bodies.get(name)
+            if body is None or not body.alive:
+                continue
+            ready = [bits for t, bits in shots if t <= end - self.grace_s]
+            if ready:
+                union |= np.unpackbits(ready[-1], count=union.size).reshape(shape).astype(bool)
+        operator = engine.agents.get(OPERATOR)
+        op_free = operator.known_map() == 0 if operator is not None else np.zeros(shape, dtype=bool)
+        return union & reachable & (engine.truth.data == 0) & ~op_free
+
+
+# ----------------------------------------------------------------------------- one run
+
+def _tasks_for(world_path: str, world: Any, count: int, seed: int) -> List[Any]:
+    from ..world.tasks import load_tasks, random_tasks
+    stem = os.path.splitext(world_path)[0]
+    if os.path.exists(stem + ".tasks.yaml"):
+        return load_tasks(stem + ".tasks.yaml", world)
+    for k in range(count, 0, -1):
+        try:
+            return random_tasks(world, k, seed=seed)
+        except InputError:
+            continue
+    return []
+
+
+def schedule_for(spec: RunSpec) -> Any:
+    """The run's fault schedule: the file, or random faults seeded by the run's
+    seed over the first half of the time limit."""
+    from .faults import load_faults, random_faults
+    if spec.faults == "random":
+        return random_faults(spec.seed, spec.robots, spec.time_limit_s / 2.0)
+    return load_faults(spec.faults)
+
+
+def run_one(spec: RunSpec) -> RunResult:
+    """Run and judge one soak run; never raises (an exception is a ``raised`` failure)."""
+    from ..world.model import load_world
+    from .faults import FaultInjector, check_schedule, combine_observers
+    from .mission import run_mission
+    out = RunResult(world=spec.world, seed=spec.seed)
+    wall0 = time.perf_counter()
+    watch = SoakWatch(spec.deadlock_s, spec.grace_s, spec.lost_tolerance_m2)
+    try:
+        world = load_world(spec.world)
+        tasks = _tasks_for(spec.world, world, spec.random_tasks, spec.seed)
+        schedule = schedule_for(spec)
+        check_schedule(schedule, spec.robots, world, [t.id for t in tasks])
+        injector = FaultInjector(schedule)
+        result = run_mission(world, method="flykites", robots=spec.robots, seed=spec.seed, tasks=tasks,
+                             time_limit_s=spec.time_limit_s, on_step=combine_observers(injector, watch))
+        out.injected = injector.event_dicts()
+        judge(out, result, watch)
+    except Exception as exc:  # the soak's job is to catch any failure
+        out.failures.append("raised")
+        out.details["raised"] = f"{type(exc).__name__}: {exc}"
+        out.details["traceback"] = "".join(traceback.format_exc().splitlines(True)[-6:])
+    out.wall_s = round(time.perf_counter() - wall0, 2)
+    return out
+
+
+def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
+    """Fill ``out`` from a finished mission and its watch."""
+    m = result.metrics
+    engine = result.engine
+    out.completed = m["operator_map_time_s"] is not None
+    out.sim_s = float(m["sim_s"])
+    out.operator_coverage = float(m["operator_coverage"])
+    out.longest_stall_s = round(watch.longest_stall_s, 1)
+    if watch.deadlock_at_s is not None:
+        out.failures.append("deadlock")
+        out.details["deadlock"] = (f"no progress from t={watch.deadlock_at_s:.0f} s for "
+                                   f"{watch.longest_stall_s:.0f} s")
+    res = engine.truth.resolution
+    missing = watch.missing_cells(engine, result.reachable)
+    out.missing_m2 = round(float(missing.sum()) * res * res, 2)
+    lost = []
+    if watch.shrank:
+        t, before, after = watch.shrank[0]
+        lost.append(f"operator map shrank at t={t:.0f} s ({before} -> {after} known cells)")
+    if out.missing_m2 > watch.lost_tolerance_m2:
+        lost.append(f"operator lacks {out.missing_m2:.1f} m^2 held by live robots at meetings "
+                    f">= {watch.grace_s:.0f} s before the end")
+    if lost:
+        out.failures.append("lost_map_data")
+        out.details["lost_map_data"] = "; ".join(lost)
+    out.tasks = len(m["tasks"])
+    left = [t["id"] for t in m["tasks"]
+            if t["completed_s"] is None and t.get("unservable_reason", DEFAULT_UNSERVED) == DEFAULT_UNSERVED]
+    if getattr(engine.agents.get(OPERATOR), "serves_tasks", False):
+        if left:
+            out.failures.append("unserved_task")
+            out.details["unserved_task"] = f"tasks {left} neither done nor declared unservable"
+    else:
+        out.tasks_not_served = len(left)
+
+
+# ----------------------------------------------------------------------------- many runs
+
+def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = "random",
+         out: Optional[str] = None, workers: int = 2, time_limit_s: float = 3000.0,
+         robots: int = 8, deadlock_s: float = 300.0, grace_s: float = 300.0,
+         random_tasks: int = 3) -> SoakReport:
+    """Run every (world, seed) pair under faults and report failures.
+
+    Args:
+        seeds: a count N (seeds 0..N-1) or the seeds themselves.
+        worlds: world files (.world, .yaml, .png, .pgm; images at 0.1 m/pixel).
+        faults: "random" (seeded per run) or a fault file used by every run.
+        out: folder for ``soak.json`` and ``soak.md`` (created; files replaced).
+        workers: worker processes; 0 runs everything in this process.
+        time_limit_s: mission time limit of each run (s).
+
+    Raises:
+        InputError: a world or the fault file cannot be used (checked before any run).
+    """
+    from ..world.model import load_world
+    from .faults import load_faults
+    seed_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
+    if not worlds:
+        raise InputError("<cli>", "expected at least one world", field="--worlds")
+    for path in worlds:
+        load_world(path)
+    if faults != "random":
+        load_faults(faults)
+    specs = [RunSpec(world=w, seed=s, faults=faults, robots=robots, time_limit_s=time_limit_s,
+                     deadlock_s=deadlock_s, grace_s=grace_s, random_tasks=random_tasks)
+             for w in worlds for s in seed_list]
+    wall0 = time.perf_counter()
+    results = _run_all(specs, workers)
+    settings = {"seeds": seed_list, "worlds": list(worlds), "faults": faults, "workers": workers,
+                "time_limit_s": time_limit_s, "robots": robots, "deadlock_s": deadlock_s,
+                "grace_s": grace_s, "method": "flykites"}
+    report = SoakReport(results, time.perf_counter() - wall0, settings)
+    if out:
+        write_report(out, report)
+    return report
+
+
+def _run_all(specs: List[RunSpec], workers: int) -> List[RunResult]:
+    if workers <= 0:
+        return [run_one(s) for s in specs]
+    results: Dict[int, RunResult] = {}
+    # Runs share nothing: each gets its own world, agents and engine in a worker
+    # process, so a crash or a leak stays in that worker.
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(run_one, s): k for k, s in enumerate(specs)}
+        for fut in as_completed(futures):
+            k = futures[fut]
+            try:
+                results[k] = fut.result()
+            except (BrokenProcessPool, Exception) as exc:
+                dead = RunResult(world=specs[k].world, seed=specs[k].seed, failures=["raised"])
+                dead.details["raised"] = f"worker process failed: {type(exc).__name__}: {exc}"
+                results[k] = dead
+    return [results[k] for k in range(len(specs))]
+
+
+def write_report(out: str, report: SoakReport) -> None:
+    """Write ``out/soak.json`` and ``out/soak.md``, each replaced atomically."""
+    os.makedirs(out, exist_ok=True)
+    _replace(os.path.join(out, "soak.json"), json.dumps(report.to_dict(), indent=2) + "\n")
+    _replace(os.path.join(out, "soak.md"), report_markdown(report))
+
+
+def _replace(path: str, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".soak-", dir=os.path.dirname(path))
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def report_markdown(report: SoakReport) -> str:
+    """A short Markdown summary: settings, counts per failure kind, one row per run."""
+    s = report.settings
+    lines = ["# Soak report", "",
+             f"{len(report.runs)} runs of `{s['method']}` ({s['robots']} robots, time limit "
+             f"{s['time_limit_s']:g} s, faults: {s['faults']}) on {len(s['worlds'])} world(s) with "
+             f"{len(s['seeds'])} seed(s); {report.failed_runs} run(s) failed; "
+             f"{report.wall_s:.0f} s wall with {s['workers']} worker(s).", "",
+             "| failure | runs |", "|---|---|"]
+    lines += [f"| {kind} | {n} |" for kind, n in report.counts.items()]
+    lines += ["", "| world | seed | failures | completed | sim (s) | operator cov. | longest stall (s) | "
+              "missing (m^2) | tasks not served | faults | wall (s) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in report.runs:
+        injected = ", ".join(f"{e['type']}{'@' + e['robot'] if e.get('robot') else ''}"
+                             f"{' t=' + format(e['time_s'], '.0f') if e['time_s'] else ''}" for e in r.injected
+                             if e["type"] != "path_blocked")
+        lines.append(f"| {os.path.basename(r.world)} | {r.seed} | {', '.join(r.failures) or '-'} | "
+                     f"{'yes' if r.completed else 'no'} | {r.sim_s:.0f} | {100 * r.operator_coverage:.1f} % | "
+                     f"{r.longest_stall_s:.0f} | {r.missing_m2:.1f} | {r.tasks_not_served}/{r.tasks} | "
+                     f"{injected or '-'} | {r.wall_s:.1f} |")
+    details = [(r, k, v) for r in report.runs for k, v in r.details.items() if k != "traceback"]
+    if details:
+        lines += ["", "## Details", ""]
+        lines += [f"- {os.path.basename(r.world)} seed {r.seed}, {k}: {v}" for r, k, v in details]
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["FAILURE_KINDS", "RunSpec", "RunResult", "SoakReport", "SoakWatch", "soak", "run_one",
+           "judge", "schedule_for", "write_report", "report_markdown"]

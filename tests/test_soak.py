@@ -1,0 +1,130 @@
+"""The soak: a short fault-injected soak on the rooms world, and its failure detectors."""
+
+import argparse
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from conftest import draw_rooms, write_png
+from flykites.agents.interface import OPERATOR
+from flykites.errors import InputError
+from flykites.sim.faults import FaultInjector, FaultSchedule, RobotDeath, combine_observers
+from flykites.sim.mission import run_mission
+from flykites.sim.soak import FAILURE_KINDS, RunSpec, SoakWatch, run_one, soak
+from flykites.sim.soak_cli import add_commands
+
+
+@pytest.fixture(scope="module")
+def rooms_file(tmp_path_factory) -> str:
+    return str(write_png(tmp_path_factory.mktemp("soak") / "rooms.png", draw_rooms()))
+
+
+def test_short_soak_writes_reports(rooms_file, tmp_path):
+    out = tmp_path / "soak"
+    report = soak(2, [rooms_file], faults="random", out=str(out), workers=2, time_limit_s=250.0, robots=3)
+    assert [(Path(r.world).name, r.seed) for r in report.runs] == [("rooms.png", 0), ("rooms.png", 1)]
+    for r in report.runs:
+        assert "raised" not in r.failures, r.details
+        assert set(r.failures) <= set(FAILURE_KINDS)
+        assert 0 < r.sim_s <= 250.0
+        kinds = [e["type"] for e in r.injected]
+        assert "robot_death" in kinds and "stuck" in kinds and "message_loss" in kinds
+        assert r.tasks == 3            # no task file beside rooms.png: three random tasks
+    data = json.loads((out / "soak.json").read_text())
+    assert data["runs_total"] == 2 and data["settings"]["robots"] == 3
+    assert data["counts"] == {k: sum(1 for r in report.runs if k in r.failures) for k in FAILURE_KINDS}
+    text = (out / "soak.md").read_text()
+    assert "| deadlock |" in text and text.count("| rooms.png |") == 2
+    # seeded: the same run again gives the same schedule and the same outcome
+    again = run_one(RunSpec(world=rooms_file, seed=1, robots=3, time_limit_s=250.0))
+    assert again.injected == report.runs[1].injected
+    assert again.failures == report.runs[1].failures and again.sim_s == report.runs[1].sim_s
+
+
+def test_a_dead_fleet_is_a_deadlock(rooms_world):
+    schedule = FaultSchedule([RobotDeath(i, 10.0) for i in (1, 2, 3)])
+    watch = SoakWatch(deadlock_s=100.0)
+    run_mission(rooms_world, robots=3, seed=0, time_limit_s=200.0,
+                on_step=combine_observers(FaultInjector(schedule), watch))
+    assert watch.deadlock_at_s is not None and 10.0 <= watch.deadlock_at_s <= 20.0
+    assert watch.longest_stall_s >= 100.0
+
+
+def test_a_healthy_run_has_no_deadlock_and_loses_nothing(rooms_world):
+    watch = SoakWatch(deadlock_s=100.0, grace_s=30.0)
+    result = run_mission(rooms_world, robots=3, seed=0, time_limit_s=400.0, on_step=watch)
+    assert result.metrics["operator_map_time_s"] is not None
+    assert watch.deadlock_at_s is None and not watch.shrank
+    assert watch.snapshots                      # meetings were seen
+    assert not watch.missing_cells(result.engine, result.reachable).any()
+
+
+def _fake_engine(op_map: np.ndarray, robot_map: np.ndarray, alive: bool = True):
+    agents = {OPERATOR: SimpleNamespace(known_map=lambda: op_map),
+              "robot_1": SimpleNamespace(known_map=lambda: robot_map)}
+    bodies = {"robot_1": SimpleNamespace(alive=alive, is_robot=True, xy=(0.0, 0.0)),
+              OPERATOR: SimpleNamespace(alive=True, is_robot=False, xy=(0.0, 0.0))}
+    truth = SimpleNamespace(data=np.zeros(op_map.shape, dtype=np.int8), resolution=0.1)
+    return SimpleNamespace(time_s=0.0, agents=agents, bodies=bodies, truth=truth, observers=[],
+                           union_map=np.full(op_map.shape, -1, dtype=np.int8))
+
+
+def test_lost_map_data_detectors():
+    shape = (10, 10)
+    op_map = np.full(shape, -1, dtype=np.int8)
+    robot_map = np.full(shape, -1, dtype=np.int8)
+    robot_map[:5] = 0
+    reach = np.ones(shape, dtype=bool)
+    engine = _fake_engine(op_map, robot_map)
+    watch = SoakWatch(grace_s=50.0)
+    watch._snapshot("robot_1", 0.0, robot_map)
+    engine.time_s = 40.0
+    assert not watch.missing_cells(engine, reach).any()        # still within the grace time
+    engine.time_s = 60.0
+    assert watch.missing_cells(engine, reach).sum() == 50      # the operator never got it
+    op_map[:5, :3] = 0
+    assert watch.missing_cells(engine, reach).sum() == 35
+    engine.bodies["robot_1"].alive = False                     # only live robots' data counts
+    assert not watch.missing_cells(engine, reach).any()
+    # the operator's known area shrinking is caught by the sampled count
+    engine.bodies["robot_1"].alive = True
+    watch(engine)
+    op_map[:5, :3] = -1
+    engine.time_s = 70.0
+    watch(engine)
+    assert watch.shrank and watch.shrank[0][1:] == (15, 0)
+
+
+def test_snapshots_are_pruned():
+    watch = SoakWatch(grace_s=50.0)
+    grid = np.zeros((4, 4), dtype=np.int8)
+    for t in range(0, 500, 10):
+        watch._snapshot("robot_1", float(t), grid)
+    times = [t for t, _ in watch.snapshots["robot_1"]]
+    assert times[0] == 440.0 and times[-1] == 490.0 and len(times) == 6
+
+
+def test_run_one_reports_an_exception_as_raised(tmp_path):
+    result = run_one(RunSpec(world=str(tmp_path / "gone.png"), seed=0, robots=2, time_limit_s=10.0))
+    assert result.failures == ["raised"] and "gone.png" in result.details["raised"]
+
+
+def test_soak_command(rooms_file, tmp_path, capsys):
+    parser = argparse.ArgumentParser(prog="flykites")
+    add_commands(parser.add_subparsers(dest="command"))
+    out = tmp_path / "cli"
+    args = parser.parse_args(["soak", "--seeds", "1", "--first-seed", "3", "--worlds", rooms_file,
+                              "--out", str(out), "--workers", "0", "--time-limit", "60", "--robots", "2"])
+    code = args.func(args)
+    report = json.loads((out / "soak.json").read_text())
+    assert report["settings"]["seeds"] == [3]
+    assert code == (1 if report["runs_failed"] else 0)
+    assert "soak: 1 runs" in capsys.readouterr().out
+    bad = parser.parse_args(["soak", "--seeds", "1", "--worlds", str(tmp_path / "none.world"), "--out",
+                             str(tmp_path / "x")])
+    with pytest.raises(InputError, match="none.world"):
+        bad.func(bad)
+    assert not (tmp_path / "x").exists()
