@@ -225,10 +225,10 @@ def root(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def outcomes(root) -> Dict[str, Outcome]:
     """The subprocess cases, all started at once (they mostly wait on imports)."""
-    names = sorted(n for n in SUBPROCESS if n in ALL_CASES)
+    folder = root / "proc"
+    folder.mkdir()
     with ThreadPoolExecutor(max_workers=3) as pool:
-        futures = {name: pool.submit(_run_process, root / "proc", name, ALL_CASES[name])
-                   for name in names if (root / "proc").mkdir(exist_ok=True) is None}
+        futures = {name: pool.submit(_run_process, folder, name, ALL_CASES[name]) for name in sorted(SUBPROCESS)}
         return {name: f.result() for name, f in futures.items()}
 
 

@@ -274,3 +274,17 @@ def test_blocked_cells_reach_the_sensor_and_radio(rooms_world):
         assert (a.row0, a.col0) == (b.row0, b.col0) and np.array_equal(a.data, b.data)
     assert not engine.radio.model.linked((3.5, 3.0), (6.5, 3.0))
     assert engine.radio.model.linked((3.5, 5.0), (6.5, 5.0))
+
+
+def test_one_injector_as_hook_and_observer_applies_each_fault_once(rooms_world, tmp_path):
+    from flykites.sim.faults import as_injector
+    schedule = FaultSchedule([RobotDeath(1, 5.0), Stuck(2, 5.0, 10.0), MessageLoss(0.1)])
+    injector = as_injector(schedule)
+    assert as_injector(injector) is injector and as_injector(None) is None
+    assert as_injector(_write(tmp_path, "faults:\n  - {type: link_flicker, p: 0.2}\n")).schedule.flicker_p == 0.2
+    result = run_mission(rooms_world, robots=ROBOTS, seed=0, time_limit_s=20.0, on_step=injector)
+    engine = result.engine
+    for _ in range(10):
+        injector.before_step(engine)
+        engine.step()
+    assert [e.type for e in injector.events] == ["message_loss", "robot_death", "stuck"]

@@ -227,3 +227,22 @@ def test_to_mission_frame_places_and_thresholds_a_foreign_map():
     assert np.count_nonzero(out >= 0) == 5
     with pytest.raises(ValueError):
         convert_extra.to_mission_frame(src, 0.05, (0.0, 0.0), (4, 6), 0.1, (0.0, 0.0))
+
+
+def test_radio_bodies_without_a_message_round_trip_exactly():
+    import dataclasses
+
+    from flykites.agents import packets
+    body = packets.DataExchange(sender="robot_1", stamp_s=3.0, map=np.array([[-1, 0], [100, 0]], dtype=np.int8),
+                                returns=(("robot_1", 2.0),), meeting_with="robot_2")
+    assert not convert_extra.message_drops_fields(body)
+    if hasattr(packets, "ChainPing"):       # task-layer bodies flykites_msgs has no message for
+        ping = packets.ChainPing(task_id=2, origin_s=40.5)
+        assert convert_extra.dataclass_body_from_blob(convert_extra.dataclass_body_to_blob(ping)) == ping
+    back = convert_extra.dataclass_body_from_blob(convert_extra.dataclass_body_to_blob(body))
+    assert back.returns == body.returns and back.meeting_with == "robot_2"
+    assert np.array_equal(back.map, body.map) and back.map.dtype == np.int8
+    news = packets.TaskNews(3, (1.0, 2.0), "robot_1", 2.0)
+    assert convert_extra.dataclass_body_from_blob(convert_extra.dataclass_body_to_blob(news)) == news
+    with pytest.raises(ValueError):
+        convert_extra.dataclass_body_from_blob(b'{"__dc__": "Popen", "f": {}}')

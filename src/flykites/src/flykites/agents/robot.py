@@ -236,6 +236,14 @@ class FlyKitesRobot:
         elif isinstance(body, ChainNotice):
             if self.role is not None and body.task_id == self.role.task_id:
                 self._release(body)
+            elif body.task_id in self.finished_tasks:
+                # A later copy of the notice may carry a new role for us.
+                if self.forward_notice is not None and self.forward_notice.task_id == body.task_id:
+                    self.forward_notice = body
+                    self.forward_until = max(self.forward_until, self.now + 1.0)
+                for ra in body.relays:
+                    if ra.robot == self.name:
+                        self._take_role(ra)
         elif isinstance(body, MeetingAgreement):
             hs = self.handshake
             if body.partner == self.name:
@@ -608,13 +616,18 @@ class FlyKitesRobot:
     def _move(self, obs: Observation, actions: List) -> None:
         now = self.now
         ev = self.next_event()
-        if ev is None and self.role is None and len(self.setup.robots) > 1 and \
-                distance(self.here, self._operator_point()) > self.config.link_range_m:
-            # No confirmed event left (our ring neighbours left, or we were
-            # released with nothing to join): go home, the operator re-inserts us.
-            self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
-            self.log.add(now, "orphan_return")
-            ev = self.next_event()
+        if ev is None and self.role is None and not self.finished:
+            if not self.pred and not self.succ:
+                # Alone (no ring neighbour): explore and return every T_h (eq. 6).
+                due = max(now, self.returns.get(self.name, 0.0) + self.config.return_latency_s)
+                self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), due))
+                ev = self.next_event()
+            elif distance(self.here, self._operator_point()) > self.config.link_range_m:
+                # No confirmed event left (our ring neighbours left): go home,
+                # the operator re-inserts us into the ring.
+                self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
+                self.log.add(now, "orphan_return")
+                ev = self.next_event()
         goal = self.driver.goal
         idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
         if obs.nav == NavStatus.FAILED:
@@ -638,8 +651,6 @@ class FlyKitesRobot:
         self._explore(ev, actions)
 
     def _must_leave(self, ev: PlanEvent, target: Point) -> bool:
-        if ev.kind == "return":
-            return True
         field = self.knowledge.nav(self.now).field(target)
         if field is None:
             return True

@@ -216,7 +216,7 @@ class TaskDesk:
         (the messenger stands here, so its plan is the newest there is)."""
         waiting = [n for n in self.waiting if n not in self.busy]
         now = self.op.now
-        if waiting and not self.ring and messenger in waiting:
+        if len(waiting) >= 2 and not self.ring and messenger in waiting:
             # Every robot served tasks: the ring starts again at the operator.
             ring = waiting
             for k, name in enumerate(ring):

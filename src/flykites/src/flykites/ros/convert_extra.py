@@ -151,6 +151,80 @@ def to_mission_frame(cells: np.ndarray, resolution: float, origin: Point,
     return out
 
 
-__all__ = ["NumpyOccupancyGrid", "event_to_msg", "event_from_msg", "detection_to_msg",
+# --------------------------------------------------------------------------- other radio bodies
+
+DATACLASS_KIND = "flykites_dataclass"
+
+
+def _encode(value: Any) -> Any:
+    """Tagged JSON of a packets.py dataclass tree (tuples, arrays and dataclasses tagged)."""
+    import dataclasses
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {"__dc__": type(value).__name__,
+                "f": {f.name: _encode(getattr(value, f.name)) for f in dataclasses.fields(value)}}
+    if isinstance(value, np.ndarray):
+        return {"__nd__": value.dtype.str, "shape": list(value.shape), "data": value.ravel().tolist()}
+    if isinstance(value, tuple):
+        return {"__t__": [_encode(v) for v in value]}
+    if isinstance(value, list):
+        return [_encode(v) for v in value]
+    if isinstance(value, dict):
+        return {"__d__": [[_encode(k), _encode(v)] for k, v in value.items()]}
+    return _plain(value)
+
+
+def _decode(value: Any) -> Any:
+    from flykites.agents import packets
+    if isinstance(value, list):
+        return [_decode(v) for v in value]
+    if not isinstance(value, dict):
+        return value
+    if "__dc__" in value:
+        cls = getattr(packets, value["__dc__"], None)
+        if cls is None or not isinstance(cls, type):
+            raise ValueError("unknown radio body %r" % value["__dc__"])
+        return cls(**{k: _decode(v) for k, v in value["f"].items()})
+    if "__nd__" in value:
+        return np.asarray(value["data"], dtype=np.dtype(value["__nd__"])).reshape(value["shape"])
+    if "__t__" in value:
+        return tuple(_decode(v) for v in value["__t__"])
+    if "__d__" in value:
+        return {_decode(k): _decode(v) for k, v in value["__d__"]}
+    return value
+
+
+def message_drops_fields(body: Any) -> bool:
+    """Whether :func:`flykites.ros.convert.packet_to_msg` would lose part of ``body``: a
+    dataclass field without a slot in the flykites_msgs message of the same name holds
+    a non-default value (fields added to packets.py before their message)."""
+    import dataclasses
+    if not dataclasses.is_dataclass(body):
+        return False
+    msg_type = getattr(fm, type(body).__name__, None)
+    if msg_type is None:
+        return False
+    slots = set(msg_type.__slots__)
+    for f in dataclasses.fields(body):
+        if f.name in slots:
+            continue
+        default = f.default if f.default is not dataclasses.MISSING else (
+            f.default_factory() if f.default_factory is not dataclasses.MISSING else None)  # type: ignore
+        if getattr(body, f.name) != default:
+            return True
+    return False
+
+
+def dataclass_body_to_blob(body: Any) -> bytes:
+    """A radio body of :mod:`flykites.agents.packets` that :mod:`flykites.ros.convert` has
+    no message for yet, as tagged JSON bytes (exact round trip, classes looked up only
+    in ``flykites.agents.packets``)."""
+    return json.dumps(_encode(body), sort_keys=True).encode("utf-8")
+
+
+def dataclass_body_from_blob(blob: bytes) -> Any:
+    return _decode(json.loads(bytes(blob).decode("utf-8")))
+
+
+__all__ = ["DATACLASS_KIND", "message_drops_fields", "dataclass_body_to_blob", "dataclass_body_from_blob", "NumpyOccupancyGrid", "event_to_msg", "event_from_msg", "detection_to_msg",
            "detection_from_msg", "path_to_msg", "path_from_msg", "grid_msg_np", "grid_array_np",
            "grid_geometry", "to_mission_frame"]

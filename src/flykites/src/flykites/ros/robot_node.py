@@ -152,9 +152,15 @@ class AgentNode:
         return Pose(tr.translation.x, tr.translation.y, quaternion_to_yaw(tr.rotation))
 
     def _on_rx(self, msg) -> None:
+        from flykites.agents.interface import Packet
+
         from .convert import msg_to_packet
+        from .convert_extra import DATACLASS_KIND, dataclass_body_from_blob
         try:
-            packet = msg_to_packet(msg)
+            if msg.kind == DATACLASS_KIND:
+                packet = Packet(msg.src, msg.dst or None, dataclass_body_from_blob(msg.blob), float(msg.sent_s))
+            else:
+                packet = msg_to_packet(msg)
         except (ValueError, TypeError) as exc:
             self.rospy.logwarn_throttle(5.0, "%s: dropped a packet: %s" % (self.name, exc))
             return
@@ -256,11 +262,20 @@ class AgentNode:
         elif isinstance(action, Send):
             packet = action.packet
             packet.sent_s = now
+            from .convert_extra import message_drops_fields
             try:
+                if message_drops_fields(packet.body):
+                    raise TypeError("lossy")
                 msg = packet_to_msg(packet, self.setup.resolution, self.setup.origin)
-            except TypeError as exc:
-                self.rospy.logwarn_throttle(5.0, "%s: cannot send %s" % (self.name, exc))
-                return
+            except TypeError:
+                # A packets.py body convert.py has no message for: tagged JSON in the blob.
+                import flykites_msgs.msg as fm
+
+                from .convert import make_header
+                from .convert_extra import DATACLASS_KIND, dataclass_body_to_blob
+                msg = fm.RadioPacket(header=make_header(now), src=packet.src, dst=packet.dst or "",
+                                     sent_s=float(now), kind=DATACLASS_KIND,
+                                     blob=dataclass_body_to_blob(packet.body))
             self.tx_pub.publish(msg)
 
     def after_step(self, now: float) -> None:

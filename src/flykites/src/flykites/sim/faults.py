@@ -338,7 +338,8 @@ class InjectedFault:
 class FaultInjector:
     """Applies a :class:`FaultSchedule` to an :class:`~flykites.sim.engine.Engine`.
 
-    Use either as a pre-step hook (``injector.before_step(engine)`` right before
+    Every fault is applied once even when the same injector is both a pre-step
+    hook and an observer.  Use either as a pre-step hook (``injector.before_step(engine)`` right before
     every ``engine.step()``; a fault at ``time_s`` then acts from the first step
     whose time is >= ``time_s``, before that step's motion) or as an engine
     observer (``engine.observers.append(injector)``; the fault then acts after
@@ -381,7 +382,7 @@ class FaultInjector:
     def _start(self, engine: Any, now: float) -> None:
         self._started = True
         robots = sum(1 for b in engine.bodies.values() if b.is_robot)
-        check_schedule(self.schedule, robots, task_ids=None)
+        check_schedule(self.schedule, robots, _TruthOnly(engine.truth))
         loss, flicker = self.schedule.loss_p, self.schedule.flicker_p
         if loss > 0.0:
             engine.radio.loss_p = loss
@@ -422,6 +423,13 @@ class FaultInjector:
                 body.nav = NavStatus.FAILED
                 body.since_scan_m = math.inf   # scan now: the robot must see what stopped it
                 self.events.append(InjectedFault(now, "path_blocked", name))
+
+
+@dataclass(frozen=True)
+class _TruthOnly:
+    """What :func:`check_schedule` reads of a world."""
+
+    truth: Any
 
 
 def block_cells(engine: Any, at: Point, radius_m: float) -> np.ndarray:
@@ -510,6 +518,21 @@ def path_hits(mask: np.ndarray, grid: Any, start: Point, path: Sequence[Point],
     return bool(mask[rows[ok], cols[ok]].any())
 
 
+def as_injector(faults: Any) -> Optional[FaultInjector]:
+    """The injector for ``run_mission(faults=...)``: None, a :class:`FaultSchedule`,
+    a fault file path, or an injector already in use (returned as is, so a
+    caller that also watches it as an observer does not inject twice)."""
+    if faults is None:
+        return None
+    if isinstance(faults, FaultInjector):
+        return faults
+    if isinstance(faults, FaultSchedule):
+        return FaultInjector(faults)
+    if isinstance(faults, str):
+        return FaultInjector(load_faults(faults))
+    raise TypeError(f"expected a FaultSchedule, a FaultInjector or a path, got {type(faults).__name__}")
+
+
 def combine_observers(*observers: Callable[[Any], None]) -> Callable[[Any], None]:
     """One engine observer that calls ``observers`` in order (for ``run_mission(on_step=...)``)."""
     def observe(engine: Any) -> None:
@@ -520,5 +543,5 @@ def combine_observers(*observers: Callable[[Any], None]) -> Callable[[Any], None
 
 __all__ = ["RobotDeath", "Stuck", "MessageLoss", "LinkFlicker", "BlockedPath", "OperatorReject",
            "OperatorPostpone", "Fault", "FaultSchedule", "load_faults", "check_schedule",
-           "random_faults", "FaultInjector", "InjectedFault", "block_cells", "path_hits",
+           "random_faults", "FaultInjector", "as_injector", "InjectedFault", "block_cells", "path_hits",
            "combine_observers"]

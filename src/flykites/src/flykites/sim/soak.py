@@ -21,10 +21,11 @@ observer looks at the true state after every engine step and reports:
   unservable), counted only when the method's operator serves tasks
   (``serves_tasks``); otherwise such tasks are listed as ``tasks_not_served``.
 
-Until the mission runner applies faults itself, the injector runs as an
-engine observer next to the watch (``run_mission(on_step=...)``): a fault then
-acts right after the motion of its step instead of before it, which shifts it
-by one step (0.5 s) and does not matter here.
+The injector is handed to ``run_mission(faults=...)`` and also runs as an
+engine observer next to the watch; it applies each fault once, so whichever
+comes first acts.  While the mission runner ignores ``faults``, a fault acts
+right after the motion of its step instead of before it, a shift of one step
+(0.5 s) that does not matter here.
 """
 
 import json
@@ -242,7 +243,8 @@ def run_one(spec: RunSpec) -> RunResult:
         check_schedule(schedule, spec.robots, world, [t.id for t in tasks])
         injector = FaultInjector(schedule)
         result = run_mission(world, method="flykites", robots=spec.robots, seed=spec.seed, tasks=tasks,
-                             time_limit_s=spec.time_limit_s, on_step=combine_observers(injector, watch))
+                             time_limit_s=spec.time_limit_s, faults=injector,
+                             on_step=combine_observers(injector, watch))
         out.injected = injector.event_dicts()
         judge(out, result, watch)
     except Exception as exc:  # the soak's job is to catch any failure
