@@ -30,7 +30,7 @@ demo: venv
 	@echo "report: $(OUT)/demo/report.html"
 
 ros-setup:
-	bash scripts/setup_ros.sh
+	bash scripts/setup_ros.sh --screenshots
 
 catkin: venv
 	bash scripts/build_catkin.sh

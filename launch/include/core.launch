@@ -50,6 +50,7 @@
     <node pkg="flykites" type="flykites_operator" name="flykites_operator" output="log">
       <param name="robots" value="$(arg robots)"/>
       <param name="seed" value="$(arg seed)"/>
+      <param name="tasks" value="$(arg tasks)"/>
     </node>
   </group>
 

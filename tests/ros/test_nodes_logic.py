@@ -232,10 +232,18 @@ def test_to_mission_frame_places_and_thresholds_a_foreign_map():
 def test_radio_bodies_without_a_message_round_trip_exactly():
     import dataclasses
 
+    import flykites_msgs.msg as fm
+
     from flykites.agents import packets
     body = packets.DataExchange(sender="robot_1", stamp_s=3.0, map=np.array([[-1, 0], [100, 0]], dtype=np.int8),
                                 returns=(("robot_1", 2.0),), meeting_with="robot_2")
     assert not convert_extra.message_drops_fields(body)
+    if "ring_changes" in {f.name for f in dataclasses.fields(packets.DataExchange)} and \
+            "ring_changes" not in fm.DataExchange.__slots__:
+        lossy = dataclasses.replace(body, ring_changes=(packets.RingChange("robot_1", 1.0, pred="robot_3"),))
+        assert convert_extra.message_drops_fields(lossy)
+        again = convert_extra.dataclass_body_from_blob(convert_extra.dataclass_body_to_blob(lossy))
+        assert again.ring_changes == lossy.ring_changes
     if hasattr(packets, "ChainPing"):       # task-layer bodies flykites_msgs has no message for
         ping = packets.ChainPing(task_id=2, origin_s=40.5)
         assert convert_extra.dataclass_body_from_blob(convert_extra.dataclass_body_to_blob(ping)) == ping

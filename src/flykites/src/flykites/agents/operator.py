@@ -117,7 +117,7 @@ class FlyKitesOperator:
         tasks = dict((k, v) for k, v in self.tasks.items())
         for news in self.desk.news():
             tasks[news.task_id] = news
-        return DataExchange(sender=OPERATOR, stamp_s=self.now, map=self.knowledge.data.copy(), states=states,
+        return DataExchange(sender=OPERATOR, stamp_s=self.now, map=self.knowledge.snapshot(), states=states,
                             returns=as_pairs(self.returns),
                             tasks=tuple(tasks[k] for k in sorted(tasks)),
                             operator=self.state, meeting_with="",

@@ -38,6 +38,7 @@ HANDSHAKE_TIMEOUT_S = 15.0
 SPONTANEOUS_COOLDOWN_S = 30.0
 RETRY_GAP_S = 60.0        # a missed meeting is retried at the same place this much later
 CHECK_PERIOD_S = 2.0
+SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
 @dataclass
@@ -154,7 +155,7 @@ class FlyKitesRobot:
         if to:
             self.sent_version[to] = version
         return DataExchange(sender=self.name, stamp_s=self.now,
-                            map=self.knowledge.data.copy() if send_map else None,
+                            map=self.knowledge.snapshot() if send_map else None,
                             states=tuple(states[k] for k in sorted(states)),
                             returns=as_pairs(self.returns), planned_returns=as_pairs(self.planned_returns),
                             tasks=tuple(self.tasks[k] for k in sorted(self.tasks)),
@@ -484,10 +485,7 @@ class FlyKitesRobot:
         for partner in (self.succ, self.pred):
             if partner in ("", "-") or (partner == self.pred and partner not in ra.chain):
                 continue
-            # A handover further off than T_h would hold the chain up: the
-            # decision reaches that neighbour with the fleet's data anyway.
-            meets = [e for e in self.plan if e.kind == "meet" and e.partner == partner
-                     and e.time_s <= self.now + self.config.return_latency_s]
+            meets = [e for e in self.plan if e.kind == "meet" and e.partner == partner]
             if meets:
                 keep.append(min(meets, key=lambda e: e.time_s))
         self.plan = [] if direct else keep
@@ -617,10 +615,11 @@ class FlyKitesRobot:
         now = self.now
         ev = self.next_event()
         if ev is None and self.role is None and not self.finished:
-            if not self.pred and not self.succ:
+            if len(self.setup.robots) == 1:
                 # Alone (no ring neighbour): explore and return every T_h (eq. 6).
                 due = max(now, self.returns.get(self.name, 0.0) + self.config.return_latency_s)
-                self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), due))
+                self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), due,
+                                           task_id=SCHEDULED_RETURN))
                 ev = self.next_event()
             elif distance(self.here, self._operator_point()) > self.config.link_range_m:
                 # No confirmed event left (our ring neighbours left): go home,
@@ -651,6 +650,8 @@ class FlyKitesRobot:
         self._explore(ev, actions)
 
     def _must_leave(self, ev: PlanEvent, target: Point) -> bool:
+        if ev.kind == "return" and ev.task_id != SCHEDULED_RETURN:
+            return True   # a messenger goes home right away
         field = self.knowledge.nav(self.now).field(target)
         if field is None:
             return True

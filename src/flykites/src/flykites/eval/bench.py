@@ -59,6 +59,13 @@ def _peak_rss_mb(children: bool = False) -> float:
     return rss / (1024.0 * 1024.0) if sys.platform == "darwin" else rss / 1024.0   # bytes on macOS, KiB on Linux
 
 
+def _cpu_s() -> float:
+    """User + system CPU seconds of this process (a shared machine inflates wall time, not this)."""
+    import resource
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def bench_mission(spec: Dict[str, Any]) -> Dict[str, Any]:
     """Run one mission from plain values (in a child process) and return its figures.
 
@@ -85,6 +92,7 @@ def bench_mission(spec: Dict[str, Any]) -> Dict[str, Any]:
         tasks = random_tasks(world, int(spec.get("random_tasks", 0)), seed=spec["seed"]) \
             if spec.get("random_tasks") else []
     load_s = time.perf_counter() - t0
+    cpu0 = _cpu_s()
     result = run_mission(world, method=spec["method"], robots=spec["robots"], seed=spec["seed"],
                          config=config, tasks=tasks, time_limit_s=spec.get("time_limit_s"))
     m = result.metrics
@@ -92,7 +100,8 @@ def bench_mission(spec: Dict[str, Any]) -> Dict[str, Any]:
     out.update({"world": world.name, "robots": spec["robots"], "method": spec["method"],
                 "reachable_area_m2": m.get("reachable_area_m2"), "tasks": len(tasks),
                 "timing_s": {k: (m.get("timing_s") or {}).get(k) for k in TIMING_KEYS},
-                "load_s": round(load_s, 3), "peak_rss_mb": round(_peak_rss_mb(), 1)})
+                "load_s": round(load_s, 3), "cpu_s": round(_cpu_s() - cpu0, 2),
+                "peak_rss_mb": round(_peak_rss_mb(), 1)})
     return out
 
 
@@ -108,7 +117,7 @@ def _median_figures(runs: List[Dict[str, Any]]) -> Dict[str, Any]:
         if any(v is None for v in values):
             return None
         return round(float(np.median(values)), 3)
-    for key in FIGURES:
+    for key in FIGURES + ("cpu_s",):
         if key in out:
             out[key] = med([r.get(key) for r in runs])
     out["timing_s"] = {k: med([r["timing_s"].get(k) for r in runs]) for k in TIMING_KEYS}
@@ -125,7 +134,8 @@ def measure(spec: Dict[str, Any], repeats: int, log=None) -> Dict[str, Any]:
         runs += [_in_fresh_process(spec) for _ in range(max(0, repeats - 1))]
     point = _median_figures(runs)
     if log is not None:
-        log(f"{point['world']:>12s} {point['robots']:4d} robots: wall {point['wall_s']:8.2f} s, "
+        log(f"{point['world']:>12s} {point['robots']:4d} robots: wall {point['wall_s']:8.2f} s "
+            f"(cpu {point.get('cpu_s')} s), "
             f"sim {point['sim_s']:7.1f} s, rtf {point['rtf']}, peak {point['peak_rss_mb']} MB "
             f"({len(runs)} run{'s' if len(runs) > 1 else ''})")
     return point

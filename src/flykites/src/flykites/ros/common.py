@@ -99,12 +99,19 @@ def point_param(rospy, name: str) -> Optional[Point]:
     return (float(value[0]), float(value[1]))
 
 
-def build_agents(method: str, setup: MissionSetup, config: Config, seed: int) -> Dict[str, Any]:
+def build_agents(method: str, setup: MissionSetup, config: Config, seed: int,
+                 tasks_path: str = "") -> Dict[str, Any]:
     """The agents of ``method`` exactly as the embedded simulator builds them
-    (every node builds all and keeps its own, so options stay identical)."""
+    (every node builds all and keeps its own, so options stay identical).
+    ``tasks_path``: the task file whose priorities and durations script the
+    simulated human, as ``flykites run`` does."""
     from flykites.agents.interface import OPERATOR
     from flykites.methods import build_method
-    return build_method(method, setup, config, OPERATOR, seed=seed)
+    options: Dict[str, Any] = {}
+    if tasks_path:
+        from flykites.world.tasks import load_tasks
+        options["script"] = {t.id: (t.priority, t.duration_s) for t in load_tasks(tasks_path)}
+    return build_method(method, setup, config, OPERATOR, seed=seed, **options)
 
 
 def changed_box(old: np.ndarray, new: np.ndarray) -> Optional[Tuple[int, int, int, int]]:

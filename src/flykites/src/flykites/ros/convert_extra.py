@@ -10,6 +10,7 @@
 Only this module and the node modules import rospy-side message classes.
 """
 
+import base64
 import json
 import math
 from typing import Any, List, Sequence, Tuple
@@ -163,7 +164,9 @@ def _encode(value: Any) -> Any:
         return {"__dc__": type(value).__name__,
                 "f": {f.name: _encode(getattr(value, f.name)) for f in dataclasses.fields(value)}}
     if isinstance(value, np.ndarray):
-        return {"__nd__": value.dtype.str, "shape": list(value.shape), "data": value.ravel().tolist()}
+        # raw bytes in base64: a 650 x 570 map costs milliseconds, not a 370k-item JSON list
+        return {"__nd__": value.dtype.str, "shape": list(value.shape),
+                "b64": base64.b64encode(np.ascontiguousarray(value).tobytes()).decode("ascii")}
     if isinstance(value, tuple):
         return {"__t__": [_encode(v) for v in value]}
     if isinstance(value, list):
@@ -185,7 +188,8 @@ def _decode(value: Any) -> Any:
             raise ValueError("unknown radio body %r" % value["__dc__"])
         return cls(**{k: _decode(v) for k, v in value["f"].items()})
     if "__nd__" in value:
-        return np.asarray(value["data"], dtype=np.dtype(value["__nd__"])).reshape(value["shape"])
+        raw = base64.b64decode(value["b64"])
+        return np.frombuffer(raw, dtype=np.dtype(value["__nd__"])).reshape(value["shape"]).copy()
     if "__t__" in value:
         return tuple(_decode(v) for v in value["__t__"])
     if "__d__" in value:

@@ -121,7 +121,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     config = config_param(rospy)
     robots = robot_names(rospy.get_param("~robots", 8))
     setup = setup_from_ros(rospy, robots)
-    agents = build_agents(rospy.get_param("~method", "flykites"), setup, config, int(rospy.get_param("~seed", 0)))
+    agents = build_agents(rospy.get_param("~method", "flykites"), setup, config, int(rospy.get_param("~seed", 0)),
+                          rospy.get_param("~tasks", ""))
     OperatorNode(rospy, agents[OPERATOR], setup, config, float(rospy.get_param("~map_period_s", 1.0)))
     rospy.spin()
 
