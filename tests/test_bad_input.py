@@ -137,18 +137,7 @@ CASES: Dict[str, Case] = {
     "robots_more_than_free_cells": Case({"m.png": TINY}, ["--world", "{d}/m.png", "--robots", "40"], "m.png"),
 }
 
-# Cases that need a change outside this test's reach; remove the mark once done.
-PENDING = {
-    "faults_robot_beyond_fleet": "cli.cmd_run must call flykites.sim.faults.check_schedule(faults, "
-                                 "args.robots, world, [t.id for t in tasks]) before run_mission",
-    "robots_zero": "argparse prints its usage line too: cli.build_parser needs a parser whose "
-                   "error() writes one 'flykites: error: ...' line",
-    "time_limit_negative": "argparse prints its usage line too (see robots_zero)",
-    "tasks_deep_nesting": "yamlio.load_yaml must turn RecursionError (deeply nested YAML) into InputError",
-    "world_huge_size": "stage.load_stage_world (and mapserver/image loaders) must refuse grids beyond "
-                       "a cell budget before allocating (MemoryError traceback now)",
-}
-PENDING_CASES: Dict[str, Case] = {
+CASES.update({
     "world_huge_size": Case(_world('floorplan ( bitmap "rooms.png" size [1e5 1e5 1] )\n'),
                             ["--world", "{d}/w.world"], "w.world"),
     "tasks_deep_nesting": Case({"rooms.png": ROOMS, "t.yaml": b"tasks: " + b"[" * 5000 + b"]" * 5000 + b"\n"},
@@ -158,20 +147,18 @@ PENDING_CASES: Dict[str, Case] = {
         W + ["--robots", "3", "--time-limit", "1", "--faults", "{d}/f.yaml"], "f.yaml:2: robot"),
     "robots_zero": Case({"rooms.png": ROOMS}, W + ["--robots", "0"], "--robots"),
     "time_limit_negative": Case({"rooms.png": ROOMS}, W + ["--time-limit", "-5"], "--time-limit"),
-}
-ALL_CASES = dict(CASES, **PENDING_CASES)
+})
+ALL_CASES = dict(CASES)
 
 
-# The cases run as separate processes (one or more per loader and per kind of
-# fault); the others run in this process through flykites.cli.main, which takes
+# These cases run as separate processes (one or more per loader); the others
+# run in this process through flykites.cli.main, which takes
 # the same path apart from the interpreter start (that costs ~0.7 s of CPU each).
 SUBPROCESS = frozenset({
-    "world_binary", "world_truncated", "world_bitmap_is_text", "world_negative_size",
-    "world_unknown_extension", "png_truncated", "pgm_truncated", "mapserver_negative_resolution",
-    "mapserver_is_task_file", "tasks_png", "tasks_negative_priority", "config_negative_speed",
-    "config_png", "faults_unknown_type", "faults_p_out_of_range", "faults_png",
-    "robots_more_than_free_cells",
-}) | frozenset(PENDING_CASES)
+    "world_binary", "world_bitmap_is_text", "png_truncated", "pgm_truncated",
+    "mapserver_negative_resolution", "tasks_png", "tasks_negative_priority", "config_zero_range",
+    "faults_unknown_type", "robots_more_than_free_cells",
+})
 BASE_ARGS = ["run", "--quiet", "--time-limit", "20", "--robots", "2"]
 
 
@@ -254,12 +241,6 @@ def _check(outcome: Outcome, case: Case) -> None:
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_bad_input_one_line_exit_2(outcomes, root, capsys, name):
     _check(_outcome(name, outcomes, root, capsys), CASES[name])
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=PENDING[n], strict=False))
-                                  for n in sorted(PENDING_CASES)])
-def test_bad_input_pending(outcomes, root, capsys, name):
-    _check(_outcome(name, outcomes, root, capsys), PENDING_CASES[name])
 
 
 def test_good_input_runs(tmp_path, capsys):

@@ -7,6 +7,8 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from flykites.agents.interface import NavStatus
 from flykites.errors import InputError
@@ -15,6 +17,7 @@ from flykites.sim.faults import (BlockedPath, FaultInjector, FaultSchedule, Link
                                  OperatorPostpone, OperatorReject, RobotDeath, Stuck, block_cells,
                                  check_schedule, combine_observers, load_faults, path_hits, random_faults)
 from flykites.sim.mission import run_mission
+from test_bad_input import _mutate
 
 ROBOTS = 3
 Positions = List[Tuple[float, Dict[str, Tuple[float, float]]]]
@@ -288,3 +291,31 @@ def test_one_injector_as_hook_and_observer_applies_each_fault_once(rooms_world, 
         injector.before_step(engine)
         engine.step()
     assert [e.type for e in injector.events] == ["message_loss", "robot_death", "stuck"]
+
+
+EXAMPLE = """faults:
+  - {type: robot_death, robot: 3, time_s: 300}
+  - type: stuck
+    robot: 2
+    time_s: 500
+    duration_s: 120
+  - {type: message_loss, p: 0.2}
+  - {type: blocked_path, time_s: 400, at: [4.5, 3], radius_m: 0.5}
+  - {type: operator_postpone, task: 3, delay_s: 120}
+"""
+
+
+@settings(max_examples=100, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2 ** 32 - 1), edits=st.integers(1, 10))
+def test_fuzzed_fault_files_raise_only_input_error(tmp_path, seed, edits):
+    path = tmp_path / "fuzz.yaml"
+    path.write_bytes(_mutate(EXAMPLE.encode(), seed, edits))
+    try:
+        sched = load_faults(str(path))
+    except InputError as exc:
+        assert exc.path == str(path) and exc.message
+        return
+    for f in sched.faults:
+        assert getattr(f, "time_s", 0.0) >= 0.0 and getattr(f, "robot", 1) >= 1
+        assert 0.0 <= getattr(f, "p", 0.0) <= 1.0

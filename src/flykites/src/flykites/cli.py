@@ -60,6 +60,7 @@ def add_run_parser(sub) -> None:
     p.add_argument("--faults", default=None, help="YAML fault schedule")
     p.add_argument("--bag", default=None, help="also write a ROS 1 bag of the mission")
     p.add_argument("--out", default=None, help="output folder (metrics.json, map.png, coverage.png, report)")
+    p.add_argument("--animate", action="store_true", help="also write DIR/mission.gif (needs --out)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 
@@ -91,8 +92,9 @@ def cmd_run(args) -> int:
     world, tasks, config = load_inputs(args)
     faults = None
     if args.faults:
-        from .sim.faults import load_faults
+        from .sim.faults import check_schedule, load_faults
         faults = load_faults(args.faults)
+        check_schedule(faults, args.robots, world, [t.id for t in tasks])
     result = run_mission(world, method=args.method, robots=args.robots, seed=args.seed, config=config,
                          tasks=tasks, time_limit_s=args.time_limit, progress=not args.quiet,
                          faults=faults)
@@ -101,6 +103,10 @@ def cmd_run(args) -> int:
     if args.out:
         write_run_outputs(args.out, result, bag=args.bag)
         print(f"wrote {args.out}/metrics.json, map.png, coverage.png, tasks.png, report.html")
+        if getattr(args, "animate", False):
+            from .eval.animate import animate
+            animate(result, os.path.join(args.out, "mission.gif"))
+            print(f"wrote {args.out}/mission.gif")
     elif args.bag:
         from .eval.bag import write_bag
         write_bag(args.bag, result)
@@ -157,16 +163,23 @@ def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
         raise
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line (exit 2), no usage block."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"flykites: error: {self.prog}: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="flykites", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command")
+    parser = _Parser(prog="flykites", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     add_run_parser(sub)
     try:
         from .world.cli import add_world_commands
         add_world_commands(sub)
     except ImportError:
         pass
-    for module_name in ("eval.cli",):
+    for module_name in ("eval.cli", "sim.soak_cli"):
         try:
             module = __import__(f"flykites.{module_name}", fromlist=["add_commands"])
             module.add_commands(sub)

@@ -34,9 +34,14 @@ def load_yaml(path: str) -> Tuple[Any, Dict[KeyPath, int]]:
         raise InputError(path, f"invalid YAML: {exc.problem}", line=line) from None
     except yaml.YAMLError as exc:
         raise InputError(path, f"invalid YAML: {exc}") from None
+    except RecursionError:
+        raise InputError(path, "YAML nested too deeply") from None
     lines: Dict[KeyPath, int] = {}
     if node is not None:
-        _collect_lines(node, (), lines)
+        try:
+            _collect_lines(node, (), lines)
+        except RecursionError:
+            raise InputError(path, "YAML nested too deeply") from None
     return data, lines
 
 

@@ -30,6 +30,12 @@ def build_flykites(setup: MissionSetup, config: Config, operator_name: str, vari
     """
     desk = VARIANTS[variant]
     agents: Dict[str, Any] = {name: FlyKitesRobot(name, setup, config) for name in setup.robots}
-    agents[operator_name] = FlyKitesOperator(setup, config, move=desk.operator_moves, script=script,
-                                             desk_options=desk)
+    operator = FlyKitesOperator(setup, config, move=desk.operator_moves, script=script, desk_options=desk)
+    # The scripted human's decisions from a fault schedule: reject or postpone a task.
+    for task_id, decision in (options.get("operator_decisions") or {}).items():
+        if decision == "reject":
+            operator.desk.rejected[int(task_id)] = "rejected by the operator"
+        else:
+            operator.desk.postponed[int(task_id)] = float(decision[1])
+    agents[operator_name] = operator
     return agents

@@ -338,13 +338,13 @@ class InjectedFault:
 class FaultInjector:
     """Applies a :class:`FaultSchedule` to an :class:`~flykites.sim.engine.Engine`.
 
-    Every fault is applied once even when the same injector is both a pre-step
-    hook and an observer.  Use either as a pre-step hook (``injector.before_step(engine)`` right before
+    Use it as a pre-step hook (``injector.before_step(engine)`` right before
     every ``engine.step()``; a fault at ``time_s`` then acts from the first step
     whose time is >= ``time_s``, before that step's motion) or as an engine
     observer (``engine.observers.append(injector)``; the fault then acts after
-    the motion of that step).  Either way a robot killed at ``time_s`` stands
-    still at every later time.
+    the motion of that step), or both: each fault is applied once, by whichever
+    comes first.  Either way a robot killed at ``time_s`` stands still at every
+    later time.
 
     Attributes:
         events: :class:`InjectedFault` records, in order.

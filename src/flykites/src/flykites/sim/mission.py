@@ -1,5 +1,6 @@
 """Set up and run one mission in the embedded simulator; compute its metrics."""
 
+import dataclasses
 import math
 import sys
 import time
@@ -50,9 +51,17 @@ def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: i
     """
     config = config or Config()
     limit = time_limit_s if time_limit_s is not None else config.time_limit_s
+    from .faults import BlockedPath, OperatorPostpone, OperatorReject, as_injector
+    injector = as_injector(faults)
+    if injector is not None and injector.schedule.of_type(BlockedPath):
+        world = dataclasses.replace(world, truth=world.truth.copy())   # blocked paths edit the truth
     setup = make_setup(world, robots, config)
     options = dict(method_options or {})
     options.setdefault("script", {t.id: (t.priority, t.duration_s) for t in tasks})
+    if injector is not None:
+        options.setdefault("operator_decisions", {
+            f.task: ("reject" if isinstance(f, OperatorReject) else ("postpone", f.delay_s))
+            for f in injector.schedule.faults if isinstance(f, (OperatorReject, OperatorPostpone))})
     agents = build_method(method, setup, config, OPERATOR, seed=seed, **options)
     starts = dict(zip(setup.robots, world.start_positions(robots, config.robot_radius_m)))
     starts[OPERATOR] = world.operator_start
@@ -69,6 +78,8 @@ def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: i
     wall0 = time.perf_counter()
     bar = _Progress(limit, enabled=progress, label=f"{world.name}/{method}/seed{seed}")
     while engine.time_s < limit:
+        if injector is not None:
+            injector.before_step(engine)
         engine.step()
         if recorder.operator_map_time_s is not None and monitor.all_finished(engine):
             break
@@ -79,6 +90,7 @@ def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: i
     metrics = compute_metrics(world=world, method=method, robots=robots, seed=seed, config=config,
                               engine=engine, recorder=recorder, monitor=monitor,
                               reachable=reachable, wall_s=wall)
+    metrics["faults"] = injector.event_dicts() if injector is not None else []
     return MissionResult(metrics, recorder.trace, engine, world, reachable, list(tasks))
 
 

@@ -389,12 +389,19 @@ def _extent(props: Dict[str, Property], entity: Entity) -> Tuple[float, float, f
     if not (size[0] > 0 and size[1] > 0):
         raise InputError(props["size"].path, "size must be positive", line=props["size"].line,
                          field="size")
+    if size[0] * size[1] > MAX_AREA_M2:
+        raise InputError(props["size"].path, f"map of {size[0]:g} x {size[1]:g} m is larger than "
+                         f"{MAX_AREA_M2:g} m^2 (expected a size in metres)", line=props["size"].line,
+                         field="size")
     px, py, yaw = _pose(props.get("pose"))
     if abs(yaw) > 1e-9:
         pose = props["pose"]
         raise InputError(pose.path, "rotated bitmap models are not supported (use a = 0)",
                          line=pose.line, field="pose")
     return size[0], size[1], px, py
+
+
+MAX_AREA_M2 = 250000.0    # 500 m x 500 m: 25 million cells at 0.1 m, about what fits in memory per robot map
 
 
 def load_stage_world(path: str, resolution: float = 0.1) -> World:
