@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-from conftest import draw_rooms
+from tests.conftest import draw_rooms
 from flykites.cli import main
 from flykites.errors import InputError
 from flykites.world.model import load_world

@@ -17,7 +17,7 @@ from flykites.sim.faults import (BlockedPath, FaultInjector, FaultSchedule, Link
                                  OperatorPostpone, OperatorReject, RobotDeath, Stuck, block_cells,
                                  check_schedule, combine_observers, load_faults, path_hits, random_faults)
 from flykites.sim.mission import run_mission
-from test_bad_input import _mutate
+from tests.test_bad_input import _mutate
 
 ROBOTS = 3
 Positions = List[Tuple[float, Dict[str, Tuple[float, float]]]]

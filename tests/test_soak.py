@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from conftest import draw_rooms, write_png
+from tests.conftest import draw_rooms, write_png
 from flykites.agents.interface import OPERATOR
 from flykites.errors import InputError
 from flykites.sim.faults import FaultInjector, FaultSchedule, RobotDeath, combine_observers

@@ -10,6 +10,9 @@ add_message_files(FILES
   TaskNews.msg
   OperatorState.msg
   RelayAssignment.msg
+  RingChange.msg
+  ChainPing.msg
+  ChainNotice.msg
   DataExchange.msg
   MeetingAgreement.msg
   RadioPacket.msg

@@ -17,8 +17,10 @@ from geometry_msgs.msg import Pose2D, PoseStamped  # noqa: E402
 from nav_msgs.msg import OccupancyGrid, Odometry  # noqa: E402
 
 from flykites.agents.interface import MapPatch, Packet, Pose  # noqa: E402
-from flykites.agents.packets import (DataExchange, MeetingAgreement, OperatorState,  # noqa: E402
-                                     PlanEvent, RelayAssignment, RobotState, TaskNews)
+from flykites.agents import packets  # noqa: E402
+from flykites.agents.packets import (ChainNotice, ChainPing, DataExchange,  # noqa: E402
+                                     MeetingAgreement, OperatorState, PlanEvent, RelayAssignment,
+                                     RingChange, RobotState, TaskNews)
 from flykites.grid import Grid  # noqa: E402
 from flykites.ros import convert  # noqa: E402
 
@@ -43,18 +45,23 @@ OPERATOR = OperatorState((0.0, 0.5), (6.0, 7.0), 99.0)
 RELAY = RelayAssignment(7, "robot_3", (2.0, 3.0), 1, chain=("robot_2", "robot_3", "robot_1"), stamp_s=60.0)
 AGREEMENT = MeetingAgreement("robot_1", "robot_2", EVENT, partner_goals=((1.0, 2.0), (3.0, -4.0)),
                              messenger="robot_2", return_event=PlanEvent("return", "operator", (0.0, 0.0), 200.0))
+RING = RingChange("robot_3", 61.0, pred="robot_4", succ="-", drop_partner="robot_2",
+                  events=(EVENT, RELAY_EVENT), task_id=7)
+PING = ChainPing(7, 64.25)
+NOTICE = ChainNotice(7, "done", 80.0, ring_changes=(RING, RingChange("robot_1", 80.0, succ="robot_3")),
+                     relays=(RELAY,))
 
 
 def full_exchange():
     return DataExchange("robot_1", 55.5, map=random_map((12, 17), seed=3), states=(STATE,),
                         returns=(("robot_1", 10.0), ("robot_2", 20.5)),
                         planned_returns=(("robot_2", 90.0),), tasks=(NEWS,), operator=OPERATOR,
-                        relays=(RELAY,), meeting_with="robot_2")
+                        relays=(RELAY,), meeting_with="robot_2", heard_s=50.0, ring_changes=(RING,))
 
 
 def assert_exchange_equal(a: DataExchange, b: DataExchange) -> None:
     for field in ("sender", "stamp_s", "states", "returns", "planned_returns", "tasks",
-                  "operator", "relays", "meeting_with"):
+                  "operator", "relays", "meeting_with", "heard_s", "ring_changes"):
         assert getattr(a, field) == getattr(b, field), field
     if a.map is None:
         assert b.map is None
@@ -64,6 +71,8 @@ def assert_exchange_equal(a: DataExchange, b: DataExchange) -> None:
 
 
 @pytest.mark.parametrize("body", [EVENT, RELAY_EVENT, STATE, NEWS, OPERATOR, RELAY, AGREEMENT,
+                                  RING, PING, NOTICE, RingChange("robot_2", 0.0),
+                                  ChainNotice(3, "rejected", 9.0),
                                   RobotState("robot_4", (0.0, 0.0), 0.0, "idle"),
                                   TaskNews(1, (0.0, 0.0), "robot_1", 1.0),
                                   MeetingAgreement("robot_2", "robot_1", EVENT)],
@@ -76,10 +85,22 @@ def test_packets_types_round_trip(body):
 
 def test_message_fields_match_dataclass_fields():
     import dataclasses
-    for cls in (PlanEvent, RobotState, TaskNews, OperatorState, RelayAssignment, DataExchange,
-                MeetingAgreement):
+    classes = [v for v in vars(packets).values()
+               if isinstance(v, type) and dataclasses.is_dataclass(v) and v.__module__ == packets.__name__]
+    # every dataclass of packets.py, the relay-mode ones included, has its message
+    assert {RingChange, ChainPing, ChainNotice, DataExchange, MeetingAgreement} <= set(classes)
+    for cls in classes:
         names = [f.name for f in dataclasses.fields(cls)]
+        assert hasattr(fm, cls.__name__), "no flykites_msgs/%s" % cls.__name__
         assert list(getattr(fm, cls.__name__).__slots__) == names, cls.__name__
+        assert cls in convert._TO_MSG and "flykites_msgs/" + cls.__name__ in convert._FROM_MSG, cls.__name__
+
+
+def test_radio_packet_has_one_slot_per_non_blob_body():
+    slots = fm.RadioPacket.__slots__
+    assert {"data", "agreement", "ping", "notice", "kind", "blob"} <= set(slots)
+    assert fm.RadioPacket._slot_types[slots.index("ping")] == "flykites_msgs/ChainPing[]"
+    assert fm.RadioPacket._slot_types[slots.index("notice")] == "flykites_msgs/ChainNotice[]"
 
 
 def test_data_exchange_round_trip_with_map_and_frame():
@@ -152,7 +173,7 @@ def test_task_news_round_trip_any_values(task_id, point, robot, priority, times,
     assert convert.from_msg(wire(convert.to_msg(news))) == news
 
 
-@pytest.mark.parametrize("body", [STATE, NEWS, OPERATOR, RELAY, EVENT], ids=lambda b: type(b).__name__)
+@pytest.mark.parametrize("body", [STATE, NEWS, OPERATOR, RELAY, EVENT, RING], ids=lambda b: type(b).__name__)
 def test_packet_blob_bodies(body):
     packet = Packet("robot_1", "robot_2", body, sent_s=12.5)
     msg = wire(convert.packet_to_msg(packet))
@@ -176,6 +197,41 @@ def test_packet_data_agreement_json_and_none():
     hello = {"hello": [1, 2.5, "x"], "n": None}
     assert convert.msg_to_packet(wire(convert.packet_to_msg(Packet("a", "b", hello)))).body == hello
     assert convert.msg_to_packet(wire(convert.packet_to_msg(Packet("a", "b", None)))).body is None
+
+
+@pytest.mark.parametrize("body, slot", [(PING, "ping"), (NOTICE, "notice"),
+                                        (ChainNotice(2, "rejected", 5.0), "notice")],
+                         ids=["ping", "notice", "bare_notice"])
+def test_packet_chain_bodies_use_their_slots(body, slot):
+    packet = Packet("operator", "robot_3", body, sent_s=81.5)
+    msg = wire(convert.packet_to_msg(packet))
+    assert len(getattr(msg, slot)) == 1 and msg.kind == "" and len(msg.blob) == 0
+    others = {"data", "agreement", "ping", "notice"} - {slot}
+    assert all(len(getattr(msg, o)) == 0 for o in others)
+    back = convert.msg_to_packet(msg)
+    assert (back.src, back.dst, back.sent_s, back.body) == ("operator", "robot_3", 81.5, body)
+
+
+def test_data_exchange_ring_changes_keep_order_and_events():
+    changes = (RING, RingChange("robot_1", 62.0, pred="robot_3", events=(RELAY_EVENT,)),
+               RingChange("robot_5", 1.0))
+    data = DataExchange("operator", 62.0, ring_changes=changes)
+    back = convert.from_msg(wire(convert.to_msg(data)))
+    assert back.ring_changes == changes
+    assert back.ring_changes[0].events[1].task_id == 4
+
+
+@settings(max_examples=40, deadline=None)
+@given(task_id=st.integers(-2**31, 2**31 - 1), stamp=finite, status=names,
+       robots=st.lists(names, max_size=3), origin=finite)
+def test_chain_bodies_round_trip_any_values(task_id, stamp, status, robots, origin):
+    changes = tuple(RingChange(r, stamp, pred=r, drop_partner=status, task_id=task_id) for r in robots)
+    notice = ChainNotice(task_id, status, stamp, ring_changes=changes,
+                         relays=tuple(RelayAssignment(task_id, r, (stamp, origin), i, chain=tuple(robots))
+                                      for i, r in enumerate(robots)))
+    assert convert.msg_to_packet(wire(convert.packet_to_msg(Packet("a", "b", notice)))).body == notice
+    ping = ChainPing(task_id, origin)
+    assert convert.msg_to_packet(wire(convert.packet_to_msg(Packet("a", "b", ping)))).body == ping
 
 
 def test_unsupported_bodies_are_refused():

@@ -8,7 +8,7 @@ import threading
 
 import pytest
 
-from conftest import REPO
+from tests.ros.conftest import REPO
 
 pytest.importorskip("flykites_msgs.msg", reason="flykites_msgs is not built (run scripts/build_catkin.sh)")
 

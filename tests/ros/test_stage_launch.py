@@ -11,7 +11,7 @@ import pytest
 roslaunch = pytest.importorskip("roslaunch", reason="roslaunch is not installed (run scripts/setup_ros.sh)")
 import roslaunch.config  # noqa: E402
 
-from conftest import REPO, NODES, ros_env  # noqa: E402
+from tests.ros.conftest import REPO, NODES, ros_env  # noqa: E402
 
 LAUNCH = REPO / "launch"
 FILES = sorted(LAUNCH.glob("*.launch"))

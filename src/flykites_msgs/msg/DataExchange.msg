@@ -11,3 +11,4 @@ OperatorState[] operator
 RelayAssignment[] relays
 string meeting_with                  # "" = spontaneous exchange
 float64 heard_s                      # stamp of the newest data the sender holds from the receiver
+RingChange[] ring_changes            # ring changes of mode transitions (III-C), newest per robot

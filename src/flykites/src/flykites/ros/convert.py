@@ -28,8 +28,8 @@ from std_msgs.msg import Header
 import flykites_msgs.msg as fm
 
 from flykites.agents.interface import MapPatch, Packet, Pose
-from flykites.agents.packets import (DataExchange, MeetingAgreement, OperatorState, PlanEvent,
-                                     RelayAssignment, RobotState, TaskNews)
+from flykites.agents.packets import (ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState,
+                                     PlanEvent, RelayAssignment, RingChange, RobotState, TaskNews)
 from flykites.grid import Grid
 
 Point = Tuple[float, float]
@@ -215,6 +215,41 @@ def relay_assignment_from_msg(msg: fm.RelayAssignment) -> RelayAssignment:
                            chain=tuple(msg.chain), stamp_s=float(msg.stamp_s))
 
 
+def ring_change_to_msg(change: RingChange) -> fm.RingChange:
+    return fm.RingChange(robot=change.robot, stamp_s=float(change.stamp_s), pred=change.pred,
+                         succ=change.succ, drop_partner=change.drop_partner,
+                         events=[plan_event_to_msg(e) for e in change.events],
+                         task_id=int(change.task_id))
+
+
+def ring_change_from_msg(msg: fm.RingChange) -> RingChange:
+    return RingChange(robot=msg.robot, stamp_s=float(msg.stamp_s), pred=msg.pred, succ=msg.succ,
+                      drop_partner=msg.drop_partner,
+                      events=tuple(plan_event_from_msg(e) for e in msg.events),
+                      task_id=int(msg.task_id))
+
+
+def chain_ping_to_msg(ping: ChainPing) -> fm.ChainPing:
+    return fm.ChainPing(task_id=int(ping.task_id), origin_s=float(ping.origin_s))
+
+
+def chain_ping_from_msg(msg: fm.ChainPing) -> ChainPing:
+    return ChainPing(task_id=int(msg.task_id), origin_s=float(msg.origin_s))
+
+
+def chain_notice_to_msg(notice: ChainNotice) -> fm.ChainNotice:
+    return fm.ChainNotice(task_id=int(notice.task_id), status=notice.status,
+                          stamp_s=float(notice.stamp_s),
+                          ring_changes=[ring_change_to_msg(c) for c in notice.ring_changes],
+                          relays=[relay_assignment_to_msg(r) for r in notice.relays])
+
+
+def chain_notice_from_msg(msg: fm.ChainNotice) -> ChainNotice:
+    return ChainNotice(task_id=int(msg.task_id), status=msg.status, stamp_s=float(msg.stamp_s),
+                       ring_changes=tuple(ring_change_from_msg(c) for c in msg.ring_changes),
+                       relays=tuple(relay_assignment_from_msg(r) for r in msg.relays))
+
+
 def _named_times_to_msg(pairs: Tuple[Tuple[str, float], ...]) -> list:
     return [fm.NamedTime(name=name, time_s=float(t)) for name, t in pairs]
 
@@ -236,7 +271,8 @@ def data_exchange_to_msg(data: DataExchange, resolution: float = 0.1,
         tasks=[task_news_to_msg(t) for t in data.tasks],
         operator=[] if data.operator is None else [operator_state_to_msg(data.operator)],
         relays=[relay_assignment_to_msg(r) for r in data.relays],
-        meeting_with=data.meeting_with, heard_s=float(data.heard_s))
+        meeting_with=data.meeting_with, heard_s=float(data.heard_s),
+        ring_changes=[ring_change_to_msg(c) for c in data.ring_changes])
 
 
 def data_exchange_from_msg(msg: fm.DataExchange) -> DataExchange:
@@ -249,7 +285,8 @@ def data_exchange_from_msg(msg: fm.DataExchange) -> DataExchange:
         tasks=tuple(task_news_from_msg(t) for t in msg.tasks),
         operator=operator_state_from_msg(msg.operator[0]) if msg.operator else None,
         relays=tuple(relay_assignment_from_msg(r) for r in msg.relays),
-        meeting_with=msg.meeting_with, heard_s=float(msg.heard_s))
+        meeting_with=msg.meeting_with, heard_s=float(msg.heard_s),
+        ring_changes=tuple(ring_change_from_msg(c) for c in msg.ring_changes))
 
 
 def meeting_agreement_to_msg(agreement: MeetingAgreement) -> fm.MeetingAgreement:
@@ -277,6 +314,9 @@ _TO_MSG: Dict[type, Callable[[Any], Any]] = {
     TaskNews: task_news_to_msg,
     OperatorState: operator_state_to_msg,
     RelayAssignment: relay_assignment_to_msg,
+    RingChange: ring_change_to_msg,
+    ChainPing: chain_ping_to_msg,
+    ChainNotice: chain_notice_to_msg,
     DataExchange: data_exchange_to_msg,
     MeetingAgreement: meeting_agreement_to_msg,
     Pose: pose_to_msg,
@@ -290,6 +330,9 @@ _FROM_MSG: Dict[str, Callable[[Any], Any]] = {
     "flykites_msgs/TaskNews": task_news_from_msg,
     "flykites_msgs/OperatorState": operator_state_from_msg,
     "flykites_msgs/RelayAssignment": relay_assignment_from_msg,
+    "flykites_msgs/RingChange": ring_change_from_msg,
+    "flykites_msgs/ChainPing": chain_ping_from_msg,
+    "flykites_msgs/ChainNotice": chain_notice_from_msg,
     "flykites_msgs/DataExchange": data_exchange_from_msg,
     "flykites_msgs/MeetingAgreement": meeting_agreement_from_msg,
     "geometry_msgs/Pose2D": pose_from_msg,
@@ -300,7 +343,7 @@ _FROM_MSG: Dict[str, Callable[[Any], Any]] = {
 }
 
 # Bodies carried as serialised messages in RadioPacket.blob; kind = the type's name.
-_BLOB_BODIES = (PlanEvent, RobotState, TaskNews, OperatorState, RelayAssignment)
+_BLOB_BODIES = (PlanEvent, RobotState, TaskNews, OperatorState, RelayAssignment, RingChange)
 _BLOB_TYPES: Dict[str, Type[genpy.Message]] = {
     t.__name__: getattr(fm, t.__name__) for t in _BLOB_BODIES}
 
@@ -346,7 +389,7 @@ def packet_to_msg(packet: Packet, resolution: float = 0.1, origin: Point = (0.0,
     """interface.Packet -> flykites_msgs/RadioPacket.
 
     A DataExchange body goes in ``data``, a MeetingAgreement in ``agreement``,
-    the other packets.py bodies as serialised messages in ``blob`` with
+    a ChainPing in ``ping``, a ChainNotice in ``notice``, the other packets.py bodies as serialised messages in ``blob`` with
     ``kind`` = their type name, and JSON values (dict, list, str, numbers) as
     ``kind = "json"``; ``None`` is no body.  ``dst`` None becomes "".
     ``resolution``/``origin`` place a DataExchange map; the header stamp is
@@ -361,6 +404,10 @@ def packet_to_msg(packet: Packet, resolution: float = 0.1, origin: Point = (0.0,
         msg.data = [data_exchange_to_msg(body, resolution, origin)]
     elif isinstance(body, MeetingAgreement):
         msg.agreement = [meeting_agreement_to_msg(body)]
+    elif isinstance(body, ChainPing):
+        msg.ping = [chain_ping_to_msg(body)]
+    elif isinstance(body, ChainNotice):
+        msg.notice = [chain_notice_to_msg(body)]
     elif type(body) in _BLOB_BODIES:
         msg.kind = type(body).__name__
         msg.blob = serialize(_TO_MSG[type(body)](body))
@@ -382,6 +429,10 @@ def msg_to_packet(msg: fm.RadioPacket) -> Packet:
         body = data_exchange_from_msg(msg.data[0])
     elif msg.agreement:
         body = meeting_agreement_from_msg(msg.agreement[0])
+    elif msg.ping:
+        body = chain_ping_from_msg(msg.ping[0])
+    elif msg.notice:
+        body = chain_notice_from_msg(msg.notice[0])
     elif msg.kind == JSON_KIND:
         body = json.loads(bytes(msg.blob).decode("utf-8"))
     elif msg.kind in _BLOB_TYPES:
@@ -398,7 +449,8 @@ __all__ = [
     "patch_to_msg", "patch_from_msg", "plan_event_to_msg", "plan_event_from_msg",
     "robot_state_to_msg", "robot_state_from_msg", "task_news_to_msg", "task_news_from_msg",
     "operator_state_to_msg", "operator_state_from_msg", "relay_assignment_to_msg",
-    "relay_assignment_from_msg", "data_exchange_to_msg", "data_exchange_from_msg",
+    "relay_assignment_from_msg", "ring_change_to_msg", "ring_change_from_msg", "chain_ping_to_msg",
+    "chain_ping_from_msg", "chain_notice_to_msg", "chain_notice_from_msg", "data_exchange_to_msg", "data_exchange_from_msg",
     "meeting_agreement_to_msg", "meeting_agreement_from_msg", "to_msg", "from_msg",
     "serialize", "deserialize", "packet_to_msg", "msg_to_packet",
 ]

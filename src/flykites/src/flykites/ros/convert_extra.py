@@ -153,6 +153,11 @@ def to_mission_frame(cells: np.ndarray, resolution: float, origin: Point,
 
 
 # --------------------------------------------------------------------------- other radio bodies
+# Tagged JSON for a packets.py body (or field) that has no flykites_msgs message yet.
+# Today no type needs it: every packets.py dataclass, RingChange, ChainPing and
+# ChainNotice included, has its message and goes through flykites.ros.convert, and
+# the nodes no longer send this kind.  It stays as the stopgap for a body added to
+# packets.py before its message (message_drops_fields tells when that is the case).
 
 DATACLASS_KIND = "flykites_dataclass"
 

@@ -152,15 +152,9 @@ class AgentNode:
         return Pose(tr.translation.x, tr.translation.y, quaternion_to_yaw(tr.rotation))
 
     def _on_rx(self, msg) -> None:
-        from flykites.agents.interface import Packet
-
         from .convert import msg_to_packet
-        from .convert_extra import DATACLASS_KIND, dataclass_body_from_blob
         try:
-            if msg.kind == DATACLASS_KIND:
-                packet = Packet(msg.src, msg.dst or None, dataclass_body_from_blob(msg.blob), float(msg.sent_s))
-            else:
-                packet = msg_to_packet(msg)
+            packet = msg_to_packet(msg)
         except (ValueError, TypeError) as exc:
             self.rospy.logwarn_throttle(5.0, "%s: dropped a packet: %s" % (self.name, exc))
             return
@@ -262,20 +256,13 @@ class AgentNode:
         elif isinstance(action, Send):
             packet = action.packet
             packet.sent_s = now
-            from .convert_extra import message_drops_fields
+            # Every packets.py body has its flykites_msgs message (tests/ros/test_convert.py
+            # checks the fields match); anything else is a bug worth a log line, not a crash.
             try:
-                if message_drops_fields(packet.body):
-                    raise TypeError("lossy")
                 msg = packet_to_msg(packet, self.setup.resolution, self.setup.origin)
-            except TypeError:
-                # A packets.py body convert.py has no message for: tagged JSON in the blob.
-                import flykites_msgs.msg as fm
-
-                from .convert import make_header
-                from .convert_extra import DATACLASS_KIND, dataclass_body_to_blob
-                msg = fm.RadioPacket(header=make_header(now), src=packet.src, dst=packet.dst or "",
-                                     sent_s=float(now), kind=DATACLASS_KIND,
-                                     blob=dataclass_body_to_blob(packet.body))
+            except TypeError as exc:
+                self.rospy.logerr_throttle(5.0, "%s: cannot send: %s" % (self.name, exc))
+                return
             self.tx_pub.publish(msg)
 
     def after_step(self, now: float) -> None:
