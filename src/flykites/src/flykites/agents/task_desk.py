@@ -370,6 +370,14 @@ class TaskDesk:
         if count <= 0:
             return []
         exclude = set(self.busy) | {task_robot}
+        if self.options.serve_after_exploration:
+            # After exploration there are no ring meetings left to carry the
+            # decision: take robots the operator heard from recently.
+            horizon = 2.0 * self.op.config.return_latency_s
+            recent = [n for n in self.ring + self.waiting if n not in exclude
+                      and self.op.now - self.op.returns.get(n, -math.inf) <= horizon]
+            if len(recent) >= count:
+                return recent
         if messenger in self.ring and messenger not in exclude:
             try:
                 return [messenger] + relay_robots_after(messenger, self.ring, count - 1,
