@@ -8,7 +8,7 @@ transport reports a failure.
 
 import math
 import weakref
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 

@@ -18,13 +18,13 @@ The relay-mode roles (III-B/C) are layered on top by
 """
 
 import math
-from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Sequence, Tuple
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
 from ..config import Config
-from ..spread.coordination import EXCHANGE_S, next_meeting, return_deadline
+from ..spread.coordination import EXCHANGE_S, next_meeting
 from .base import Driver, EventLog, MapKnowledge, distance
 from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
 from .packets import (ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState, PlanEvent,

@@ -38,8 +38,7 @@ import numpy as np
 
 from ..comm import line_of_sight
 from ..relay.assignment import InfeasibleAssignment, bottleneck_assignment, relay_robots_after
-from ..relay.topology import (operator_advance, operator_walk, relay_topology,
-                              topology_with_operator_at)
+from ..relay.topology import operator_advance, relay_topology, topology_with_operator_at
 from ..relay.transitions import SpreadEvent, reinsertion_plan, repair_ring, ring_neighbours
 from .packets import ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
 

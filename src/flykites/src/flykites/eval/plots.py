@@ -1,6 +1,6 @@
 """Pictures of one mission: the map with trajectories and events, coverage over time."""
 
-from typing import Any, Dict, List, Optional
+from typing import Dict, List, Optional
 
 import numpy as np
 

@@ -9,7 +9,7 @@ assistance task (it has no chain to form); tasks it meets are only counted.
 """
 
 import math
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, Tuple
 
 import numpy as np
 

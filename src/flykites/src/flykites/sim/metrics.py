@@ -4,7 +4,6 @@ Keys are stable: later analyses and the ROS monitor use the same names.
 ``None`` (JSON null) means "not reached".
 """
 
-import math
 from typing import Any, Dict, List, Optional
 
 import numpy as np

@@ -1,7 +1,6 @@
 """Set up and run one mission in the embedded simulator; compute its metrics."""
 
 import dataclasses
-import math
 import sys
 import time
 from dataclasses import dataclass

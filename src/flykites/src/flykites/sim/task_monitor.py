@@ -7,7 +7,7 @@ communication model.  A break is recorded and the clock restarts.  Nothing is
 assumed from what the agents believe.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Set, Tuple
 
 from ..agents.interface import OPERATOR

@@ -11,7 +11,6 @@ import math
 import os
 from typing import Any, Dict, Tuple
 
-import numpy as np
 
 from ..errors import InputError
 from ..yamlio import line_of, load_yaml
