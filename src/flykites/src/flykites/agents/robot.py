@@ -38,6 +38,7 @@ HANDSHAKE_TIMEOUT_S = 15.0
 SPONTANEOUS_COOLDOWN_S = 30.0
 RETRY_GAP_S = 60.0        # a missed meeting is retried at the same place this much later
 CHECK_PERIOD_S = 2.0
+GIVE_UP_MISSES = 3        # consecutive misses after which a ring partner counts as lost
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
@@ -602,6 +603,16 @@ class FlyKitesRobot:
         count = self.misses.get(ev.partner, 0) + 1
         self.misses[ev.partner] = count
         self.log.add(self.now, "meeting_missed", partner=ev.partner, point=ev.point)
+        if count >= GIVE_UP_MISSES:
+            # The partner is lost (dead, stuck, or gone to a role we never
+            # heard of): leave it; with no meeting left we go home and the
+            # operator re-inserts us into the ring.
+            if self.pred == ev.partner:
+                self.pred = ""
+            if self.succ == ev.partner:
+                self.succ = ""
+            self.log.add(self.now, "partner_lost", partner=ev.partner)
+            return
         # A fixed period keeps the retries of both partners (and of a robot
         # that takes over the meeting in a ring change) on the same times.
         retry = ev.time_s + self.config.meeting_wait_s + RETRY_GAP_S

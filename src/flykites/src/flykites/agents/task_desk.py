@@ -172,6 +172,8 @@ class TaskDesk:
     # -- every step ----------------------------------------------------------------------
     def tick(self) -> None:
         now = self.op.now
+        if int(now * 2) % 20 == 0:     # every 10 s
+            self._replan_broken()
         for rec in self._by_priority():
             if rec.status == "received" and now >= rec.confirm_due_s:
                 self.confirm_task(rec.task_id)
@@ -184,6 +186,46 @@ class TaskDesk:
                 # The last ping left the task robot at most one hop-delay ago:
                 # waiting PING_TIMEOUT_S longer makes sure T_k fully elapsed there.
                 self._finish(rec, "done")
+
+    def lost_robots(self) -> List[str]:
+        """Robots nobody has heard of for 4 T_h: presumed lost (dead or stuck
+        for good); they get no role, and a task that needs one is re-planned."""
+        op = self.op
+        horizon = 4.0 * op.config.return_latency_s
+        lost = []
+        for name in op.setup.robots:
+            st = op.states.get(name)
+            heard = max(st.stamp_s if st is not None else 0.0, op.returns.get(name, 0.0))
+            task = self.tasks.get(self.busy[name]) if name in self.busy else None
+            if task is None:
+                limit = horizon
+            elif task.status == "assigned":
+                limit = 2.0 * horizon     # it may be waiting at its anchor for the others
+            else:
+                continue                  # a standing chain talks through its heartbeat
+            if op.now - heard > limit:
+                lost.append(name)
+        return lost
+
+    def _replan_broken(self) -> None:
+        """An assigned chain with a lost member never comes up: plan it again."""
+        lost = set(self.lost_robots())
+        if not lost:
+            return
+        for rec in self.tasks.values():
+            if rec.status in ("confirmed", "received") and rec.robot in lost:
+                self._unservable(rec, f"the task robot {rec.robot} was lost")
+            if rec.status == "assigned" and lost & set(rec.chain):
+                if rec.robot in lost:
+                    self._unservable(rec, f"the task robot {rec.robot} was lost")
+                else:
+                    rec.status = "confirmed"
+                    self.op.log.add(self.op.now, "task_replanned", task_id=rec.task_id,
+                                    lost=sorted(lost & set(rec.chain)))
+                for name in rec.chain:
+                    if self.busy.get(name) == rec.task_id:
+                        self.busy.pop(name, None)
+        self.ring = [n for n in self.ring if n not in lost]
 
     def _by_priority(self) -> List[TaskRecord]:
         return sorted(self.tasks.values(), key=lambda r: (-r.priority, r.received_s, r.task_id))
@@ -368,7 +410,7 @@ class TaskDesk:
         ring order instead; the bottleneck assignment then picks among them."""
         if count <= 0:
             return []
-        exclude = set(self.busy) | {task_robot}
+        exclude = set(self.busy) | {task_robot} | set(self.lost_robots())
         if self.options.serve_after_exploration:
             # After exploration there are no ring meetings left to carry the
             # decision: take robots the operator heard from recently.
