@@ -38,7 +38,7 @@ import numpy as np
 
 from ..comm import line_of_sight
 from ..relay.assignment import InfeasibleAssignment, bottleneck_assignment, relay_robots_after
-from ..relay.topology import operator_advance, relay_topology, topology_with_operator_at
+from ..relay.topology import RelayTopology, operator_advance, relay_topology, topology_with_operator_at
 from ..relay.transitions import SpreadEvent, reinsertion_plan, repair_ring, ring_neighbours
 from .packets import ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
 
@@ -347,16 +347,11 @@ class TaskDesk:
 
     def _assign(self, rec: TaskRecord, messenger: str) -> bool:
         op = self.op
-        now = op.now
-        nav = op.knowledge.nav(now, force=True)
-        field_ = nav.field(op.here)
-        path = field_.path_to(rec.point) if field_ is not None else None
-        if path is None:
+        topo = self._topology(rec, fresh_map=True)
+        if topo is None:
             if self._explored():
                 self._unservable(rec, "the task location cannot be reached on the explored map")
             return False
-        linked, reach = self._linked_on_map()
-        topo = relay_topology(list(reversed(path)), linked, step_m=0.3, reach_m=reach)
         free = [r for r in self.ring if r not in self.busy and r != rec.robot]
         if rec.robot in self.busy:
             return False          # the task robot serves another task right now
@@ -385,24 +380,44 @@ class TaskDesk:
         roles = self._assign_roles(rec, candidates, topo.anchors)
         if roles is None:
             return False
+        self._commit(rec, roles, topo, op_target)
+        return True
+
+    def _topology(self, rec: TaskRecord, fresh_map: bool) -> Optional[RelayTopology]:
+        """III-B1 on the operator's map: the shortest path from p_k to the
+        operator, anchors chosen greedily; None if p_k cannot be reached."""
+        op = self.op
+        nav = op.knowledge.nav(op.now, force=fresh_map)
+        field_ = nav.field(op.here)
+        path = field_.path_to(rec.point) if field_ is not None else None
+        if path is None:
+            return None
+        linked, reach = self._linked_on_map()
+        return relay_topology(list(reversed(path)), linked, step_m=0.3, reach_m=reach)
+
+    def _commit(self, rec: TaskRecord, roles: Dict[str, RelayAssignment], topo: RelayTopology,
+                op_target: Optional[Point]) -> None:
+        """Record an assignment: the chain i_k, i^1..i^L, the roles stamped
+        now, the busy robots, the ring repair around them (III-C1) and the
+        operator's walk, if any."""
+        op = self.op
+        now = op.now
         chain = (rec.robot,) + tuple(sorted(roles, key=lambda n: roles[n].index))
-        for name in roles:
-            roles[name] = RelayAssignment(rec.task_id, name, roles[name].anchor, roles[name].index, chain, now)
-        roles[rec.robot] = RelayAssignment(rec.task_id, rec.robot, rec.point, 0, chain, now)
-        rec.roles = roles
+        rec.roles = {n: RelayAssignment(rec.task_id, n, roles[n].anchor, roles[n].index, chain, now)
+                     for n in roles}
+        rec.roles[rec.robot] = RelayAssignment(rec.task_id, rec.robot, rec.point, 0, chain, now)
         rec.chain = chain
         rec.anchors = list(topo.anchors)
         rec.status = "assigned"
         rec.op_target = op_target
         for name in chain:
             self.busy[name] = rec.task_id
-        self._repair_ring(list(chain), rec.task_id)
+        self._repair_ring(list(chain), rec.task_id)   # robots already off the ring are skipped
         if op_target is not None:
             op.set_target(op_target)
-        op.log.add(now, "task_assigned", task_id=rec.task_id, relays=L, chain=list(chain),
+        op.log.add(now, "task_assigned", task_id=rec.task_id, relays=topo.n_relays, chain=list(chain),
                    anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
                    operator_moves=op_target is not None)
-        return True
 
     def _candidates(self, messenger: str, count: int, task_robot: str) -> List[str]:
         """III-B2: the messenger and the robots that follow it on the ring.
@@ -544,36 +559,17 @@ class TaskDesk:
         return ()
 
     def _assign_direct(self, rec: TaskRecord, released: List[str]) -> bool:
-        op = self.op
-        nav = op.knowledge.nav(op.now)
-        field_ = nav.field(op.here)
-        path = field_.path_to(rec.point) if field_ is not None else None
-        if path is None:
+        """Serve ``rec`` with the robots just released from a chain."""
+        topo = self._topology(rec, fresh_map=False)
+        if topo is None:
             return False
-        linked, reach = self._linked_on_map()
-        topo = relay_topology(list(reversed(path)), linked, step_m=0.3, reach_m=reach)
         candidates = [n for n in released if n != rec.robot]
         if topo.n_relays > len(candidates) or rec.robot in self.busy:
             return False
-        roles = self._assign_roles(rec, candidates, topo.anchors) if topo.n_relays else {}
+        roles = self._assign_roles(rec, candidates, topo.anchors)
         if roles is None:
             return False
-        chain = (rec.robot,) + tuple(sorted(roles, key=lambda n: roles[n].index))
-        now = op.now
-        rec.roles = {n: RelayAssignment(rec.task_id, n, roles[n].anchor, roles[n].index, chain, now)
-                     for n in roles}
-        rec.roles[rec.robot] = RelayAssignment(rec.task_id, rec.robot, rec.point, 0, chain, now)
-        rec.chain = chain
-        rec.anchors = list(topo.anchors)
-        rec.status = "assigned"
-        for name in chain:
-            self.busy[name] = rec.task_id
-        leaving = [n for n in chain if n in self.ring]
-        if leaving:
-            self._repair_ring(leaving, rec.task_id)
-        op.log.add(now, "task_assigned", task_id=rec.task_id, relays=topo.n_relays, chain=list(chain),
-                   anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
-                   operator_moves=False)
+        self._commit(rec, roles, topo, None)
         return True
 
     def _reinsert(self, rec: TaskRecord, released: List[str]) -> List[RingChange]:

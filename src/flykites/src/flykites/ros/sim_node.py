@@ -43,8 +43,8 @@ from flykites.config import Config
 from flykites.grid import FREE, Grid
 from flykites.mapping import apply_patch
 from flykites.nav import NavGraph
-from flykites.sensing import RangeSensor, visible_from
-from flykites.sim.engine import Body
+from flykites.sensing import RangeSensor
+from flykites.sim.engine import Body, claim_sightings
 
 Point = Tuple[float, float]
 
@@ -188,17 +188,8 @@ class StandIn:
 
     def _detect(self, name: str, body: Body) -> List[TaskDetection]:
         """First robot to see a task's location gets it (eq. 2), as in the engine."""
-        unseen = [(tid, p) for tid, p in self.tasks if tid not in self.task_owner]
-        if not unseen:
-            return []
-        seen = visible_from(self.truth, body.xy, np.array([p for _, p in unseen], dtype=float),
-                            self.config.task_visibility_m)
-        found = []
-        for (tid, p), ok in zip(unseen, seen):
-            if ok:
-                self.task_owner[tid] = name
-                found.append(TaskDetection(tid, (float(p[0]), float(p[1]))))
-        return found
+        return claim_sightings(self.truth, name, body.xy, self.tasks, self.task_owner,
+                               self.config.task_visibility_m)
 
     def scan_of(self, name: str, n_beams: int) -> np.ndarray:
         b = self.bodies[name]

@@ -83,6 +83,23 @@ class Body:
         return moved
 
 
+def claim_sightings(truth, name: str, xy: Point, tasks: Sequence[Tuple[int, Point]],
+                    owner: Dict[int, str], range_m: float) -> List[TaskDetection]:
+    """The tasks robot ``name`` at ``xy`` sees first (line of sight within
+    ``range_m``); they bind to it, becoming i_k (eq. 2), and are recorded in
+    ``owner`` (task id -> robot), which this updates in place."""
+    unseen = [(tid, p) for tid, p in tasks if tid not in owner]
+    if not unseen:
+        return []
+    seen = visible_from(truth, xy, np.array([p for _, p in unseen], dtype=float), range_m)
+    found = []
+    for (tid, p), ok in zip(unseen, seen):
+        if ok:
+            owner[tid] = name
+            found.append(TaskDetection(tid, (float(p[0]), float(p[1]))))
+    return found
+
+
 class Engine:
     """Runs agents against a ground-truth world.
 
@@ -190,19 +207,8 @@ class Engine:
             body.nav = NavStatus.IDLE
 
     def _detect_tasks(self, name: str, body: Body) -> List[TaskDetection]:
-        """A task binds to the first robot that sees its location (line of
-        sight within sensor range): that robot becomes i_k (eq. 2)."""
-        unseen = [(tid, p) for tid, p in self.tasks if tid not in self.task_owner]
-        if not unseen:
-            return []
-        points = np.array([p for _, p in unseen], dtype=float)
-        seen = visible_from(self.truth, body.xy, points, self.config.task_visibility_m)
-        found = []
-        for (tid, p), ok in zip(unseen, seen):
-            if ok:
-                self.task_owner[tid] = name
-                found.append(TaskDetection(tid, (float(p[0]), float(p[1]))))
-        return found
+        return claim_sightings(self.truth, name, body.xy, self.tasks, self.task_owner,
+                               self.config.task_visibility_m)
 
     # -- helpers for observers and faults ------------------------------------------
     def kill(self, name: str) -> None:
