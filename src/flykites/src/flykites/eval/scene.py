@@ -222,6 +222,25 @@ def _point(value: Any) -> Optional[Point]:
         return None
 
 
+def plan_overlays(robots: Sequence["RobotView"], plans: Mapping[str, Sequence]
+                  ) -> Tuple[List[Point], List[Tuple[str, Tuple[Point, ...]]]]:
+    """Planned meeting points (sorted, unique) and each messenger's route up to
+    its return, from the robots' confirmed events (packets.PlanEvent)."""
+    meeting_points: List[Point] = []
+    routes: List[Tuple[str, Tuple[Point, ...]]] = []
+    for robot in robots:
+        events = sorted(plans.get(robot.name, ()), key=lambda e: e.time_s)
+        meeting_points.extend(tuple(e.point) for e in events if e.kind == "meet")
+        if robot.mode == "messenger":
+            route = [robot.point]
+            for e in events:
+                route.append(tuple(e.point))
+                if e.kind == "return":
+                    break
+            routes.append((robot.name, tuple(route)))
+    return sorted(set(meeting_points)), routes
+
+
 def scene_from_trace(trace, time_s: float, tasks: Sequence[Mapping[str, Any]] = (),
                      end_s: Optional[float] = None,
                      plans: Optional[Mapping[str, Sequence[Any]]] = None,
@@ -276,18 +295,7 @@ def scene_from_trace(trace, time_s: float, tasks: Sequence[Mapping[str, Any]] = 
 
     routes: List[Tuple[str, Tuple[Point, ...]]] = []
     if plans is not None:
-        meeting_points = []
-        for robot in robots:
-            events = sorted(plans.get(robot.name, ()), key=lambda e: e.time_s)
-            meeting_points.extend(tuple(e.point) for e in events if e.kind == "meet")
-            if robot.mode == "messenger":
-                route = [robot.point]
-                for e in events:
-                    route.append(tuple(e.point))
-                    if e.kind == "return":
-                        break
-                routes.append((robot.name, tuple(route)))
-        meeting_points = sorted(set(meeting_points))
+        meeting_points, routes = plan_overlays(robots, plans)
     else:
         meeting_points = sorted({p for p, t in planned.values() if t > time_s})
         if operator is not None:

@@ -14,7 +14,8 @@ from geometry_msgs.msg import Pose, Quaternion, Vector3
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from flykites.eval.scene import (ChainView, MarkerSpec, RobotView, Scene, TaskView, scene_markers)
+from flykites.eval.scene import (ChainView, MarkerSpec, RobotView, Scene, TaskView, plan_overlays,
+                                 scene_markers)
 
 Point = Tuple[float, float]
 
@@ -80,18 +81,7 @@ def scene_from_status(status, positions: Mapping[str, Point], operator_name: str
     modes = dict(zip(status.robots, status.modes))
     robots = tuple(RobotView(n, tuple(positions[n]), modes[n]) for n in status.robots if n in positions)
     tasks = tuple(TaskView(int(t.task_id), (float(t.point.x), float(t.point.y)), t.status) for t in status.tasks)
-    meeting_points: List[Point] = []
-    routes = []
-    for robot in robots:
-        events = sorted((plans or {}).get(robot.name, ()), key=lambda e: e.time_s)
-        meeting_points.extend(tuple(e.point) for e in events if e.kind == "meet")
-        if robot.mode == "messenger":
-            route = [robot.point]
-            for e in events:
-                route.append(tuple(e.point))
-                if e.kind == "return":
-                    break
-            routes.append((robot.name, tuple(route)))
+    meeting_points, routes = plan_overlays(robots, plans or {})
     chains = []
     operator = tuple(positions[operator_name]) if operator_name in positions else None
     by_task: Dict[int, List] = {}
@@ -102,5 +92,5 @@ def scene_from_status(status, positions: Mapping[str, Point], operator_name: str
         anchors = tuple(tuple(r.anchor) for r in roles)
         points = ((operator,) if operator is not None else ()) + anchors
         chains.append(ChainView(tid, points, tuple(tuple(r.anchor) for r in roles if r.index > 0)))
-    return Scene(robots=robots, operator=operator, meeting_points=tuple(sorted(set(meeting_points))),
+    return Scene(robots=robots, operator=operator, meeting_points=tuple(meeting_points),
                  routes=tuple(routes), chains=tuple(chains), tasks=tasks)
