@@ -229,16 +229,41 @@ def test_unreachable_frontiers_are_never_chosen(solver):
     assert plan.reward > 0
 
 
-def test_min_gap_is_relaxed_only_when_needed():
+def test_deadline_is_relaxed_before_the_gap():
     p = line_problem([0.0, 3.0], frontier_nodes=(1,), frontier_reward=(2.0,), deadline_s=110.0)
-    plan = solve_tsptw(p, CAP_TSPTW)                  # t0 + min_gap = 120 > deadline
-    assert plan.feasible and plan.min_gap_relaxed and check_plan(p, plan) == []
-    assert 100.0 <= plan.meet_time_s <= 110.0 + 1e-3
-    assert plan.reward == pytest.approx(2.0)           # 3 m out and back fits in 10 s
-    strict = dataclasses.replace(plan, min_gap_relaxed=False)
-    assert any("earlier than t0 + gap" in v for v in check_plan(p, strict))
-    assert not solve_tsptw(dataclasses.replace(p, deadline_s=200.0), CAP_TSPTW).min_gap_relaxed
-    assert solve_mip(p, CAP_MIP).min_gap_relaxed
+    for plan in (solve_tsptw(p, CAP_TSPTW), solve_mip(p, CAP_MIP)):   # t0 + min_gap = 120 > deadline
+        assert plan.feasible and plan.deadline_relaxed and not plan.min_gap_relaxed
+        assert check_plan(p, plan) == []
+        assert plan.meet_time_s >= 120.0 - 1e-3
+        assert plan.reward == pytest.approx(2.0)
+        strict = dataclasses.replace(plan, deadline_relaxed=False)
+        assert any("after the deadline" in v for v in check_plan(p, strict))
+    loose = solve_tsptw(dataclasses.replace(p, deadline_s=200.0), CAP_TSPTW)
+    assert not loose.deadline_relaxed and not loose.min_gap_relaxed
+
+
+def test_over_committed_pair_meets_after_its_events():
+    # Robot i must be at node 1 (40 s away) at t = 150; no meeting fits by
+    # the deadline (130): the pair meets at node 1 once both can be there,
+    # keeping the gap (not on the spot, now).
+    ev = FixedEvent(1, 150.0, 150.0, 2.0, "meet:k")
+    p = line_problem([0.0, 40.0], candidate_nodes=(0, 1), fixed_i=(ev,), deadline_s=130.0)
+    plan = solve_tsptw(p, CAP_TSPTW)
+    assert plan.feasible and plan.deadline_relaxed and not plan.min_gap_relaxed
+    assert check_plan(p, plan) == []
+    assert plan.meet_node == 1 and plan.meet_time_s == pytest.approx(140.0, abs=1e-2)
+
+
+def test_min_gap_is_relaxed_only_when_needed():
+    # The confirmed event leaves no 20 s before it, and nothing after it
+    # fits the relaxed deadline either (back at node 0 by 150 + 50 > 180).
+    ev = FixedEvent(1, 150.0, 150.0, 0.0, "meet:k")
+    p = line_problem([0.0, 50.0], fixed_i=(ev,), deadline_s=130.0)
+    for plan in (solve_tsptw(p, CAP_TSPTW), solve_mip(p, CAP_MIP)):
+        assert plan.feasible and plan.min_gap_relaxed and check_plan(p, plan) == []
+        assert plan.meet_time_s < 120.0
+        strict = dataclasses.replace(plan, min_gap_relaxed=False)
+        assert any("earlier than t0 + gap" in v for v in check_plan(p, strict))
 
 
 def test_different_start_times_and_nodes():

@@ -38,6 +38,7 @@ HANDSHAKE_TIMEOUT_S = 15.0
 SPONTANEOUS_COOLDOWN_S = 30.0
 RETRY_GAP_S = 60.0        # a missed meeting is retried at the same place this much later
 CHECK_PERIOD_S = 2.0
+SPARE_S = 10.0            # time to spare at a meeting point that is worth a frontier detour
 GIVE_UP_MISSES = 3        # consecutive misses after which a ring partner counts as lost
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
@@ -647,6 +648,13 @@ class FlyKitesRobot:
             if self.heading_to is ev:
                 if idle and distance(self.here, target) > AT_POINT_M:
                     self._go(target, actions)
+                elif idle and ev.kind == "meet" and ev.time_s - now > SPARE_S and now >= self.next_check_s:
+                    # Early at the meeting point: a frontier whose round trip
+                    # still fits before the meeting beats waiting (_explore
+                    # only picks such frontiers; else it keeps us here).
+                    self.next_check_s = now + CHECK_PERIOD_S
+                    self.heading_to = None
+                    self._explore(ev, actions)
                 return
             if now >= self.next_check_s or idle:
                 self.next_check_s = now + CHECK_PERIOD_S

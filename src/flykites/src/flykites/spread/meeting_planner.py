@@ -21,12 +21,24 @@ The project's reading of eq. (5)
 * Both robots are at ``p+_ij`` at ``t+_ij`` (the earlier one waits), then stay
   ``meet_dwell_s``; afterwards each still makes its later confirmed events.
 * ``t0 + min_gap_s <= t+_ij <= deadline_s`` with ``deadline_s = t_ij +
-  T^_h(t_ij)`` (eq. 5 with eq. 6).  When no plan meets the gap, the gap is
-  relaxed to 0 first (``MeetingPlan.min_gap_relaxed``).
+  T^_h(t_ij)`` (eq. 5 with eq. 6).  When no plan fits, the deadline is
+  relaxed first, to when both robots are through with their confirmed
+  events plus the same window (``MeetingPlan.deadline_relaxed``): the pair
+  is over-committed, and a messenger among those events carries the
+  latency bound.  Only then the gap is relaxed to 0
+  (``MeetingPlan.min_gap_relaxed``); relaxing the gap first would have the
+  pair "meet" again on the spot, again and again, without moving.
 * ``p+_ij`` is one of ``candidate_nodes``; node 0 (``p_ij``, in ``M_ij`` by
   construction) is always admissible as well.
-* Objective: maximise the total reward of the visited frontiers; ties go to
-  the earlier meeting, then to the shorter total travel of both robots.
+* Objective, lexicographic: the reward of the frontiers visited *before*
+  the new meeting, then the total reward, then the earlier meeting, then
+  the shorter total travel of both robots.  "Reach the maximum number of
+  frontiers" is read as: first the frontiers before the next communication
+  event (the ones this meeting really decides; ranking by the total alone
+  makes a pair meet again at once, at the same place, and explore only
+  afterwards), then those between it and a later confirmed event (so a
+  frontier beyond what the deadline allows before the meeting is still
+  explored).
 
 ``travel_s`` should hold shortest-path travel times (a metric); ``np.inf``
 marks unreachable pairs, the diagonal is taken as 0.
@@ -153,6 +165,8 @@ class MeetingPlan:
     kinds_i: List[str] = field(default_factory=list)
     kinds_j: List[str] = field(default_factory=list)
     min_gap_relaxed: bool = False
+    reward_before: float = 0.0     # reward of the frontiers visited before the new meeting
+    deadline_relaxed: bool = False
 
 
 # --------------------------------------------------------------------------
@@ -298,22 +312,23 @@ def _assemble(inst: _Inst, stops_i: Sequence[_Stop], stops_j: Sequence[_Stop],
     node = next(s.node for s in stops_i if s.kind == MEET)
     f_i = [s.node for s in stops_i if s.kind == FRONTIER]
     f_j = [s.node for s in stops_j if s.kind == FRONTIER]
+    before = [s.node for stops in (stops_i, stops_j) for s in _split(stops)[0] if s.kind == FRONTIER]
     return MeetingPlan(
         meet_node=node, meet_time_s=float(meet),
         route_i=[s.node for s in stops_i], route_j=[s.node for s in stops_j],
         arrival_i=arr_i, arrival_j=arr_j, frontiers_i=f_i, frontiers_j=f_j,
         reward=float(sum(inst.reward[f] for f in f_i + f_j)), solver=solver, wall_ms=0.0,
         feasible=True, kinds_i=[s.kind for s in stops_i], kinds_j=[s.kind for s in stops_j],
-        min_gap_relaxed=relaxed)
+        min_gap_relaxed=relaxed, reward_before=float(sum(inst.reward[f] for f in before)))
 
 
-def _plan_key(inst: _Inst, plan: MeetingPlan) -> Tuple[float, float, float]:
-    """Sort key: more reward, then earlier meeting, then less travel."""
+def _plan_key(inst: _Inst, plan: MeetingPlan) -> Tuple[float, float, float, float]:
+    """Sort key: more reward before the meeting, more reward, earlier meeting, less travel."""
     travel = 0.0
     for start, route in ((inst.start[0], plan.route_i), (inst.start[1], plan.route_j)):
         nodes = [start] + list(route)
         travel += float(sum(inst.d[a, b] for a, b in zip(nodes[:-1], nodes[1:])))
-    return (-round(plan.reward, 9), round(plan.meet_time_s, 6), round(travel, 6))
+    return (-round(plan.reward_before, 9), -round(plan.reward, 9), round(plan.meet_time_s, 6), round(travel, 6))
 
 
 def _better(inst: _Inst, a: Optional[MeetingPlan], b: Optional[MeetingPlan]) -> Optional[MeetingPlan]:
@@ -395,9 +410,30 @@ def _unreachable_plan(inst: _Inst) -> MeetingPlan:
         kinds_i=[s.kind for s in stops[0]], kinds_j=[s.kind for s in stops[1]])
 
 
+def _late_deadline(inst: _Inst) -> float:
+    """Relaxed deadline: both robots through with their confirmed events (earliest
+    schedule), plus the original window."""
+    ends = []
+    for r in (0, 1):
+        t, node = inst.start_time[r], inst.start[r]
+        for ev in inst.fixed[r]:
+            t = max(t + inst.d[node, ev.node], ev.earliest_s) + ev.dwell_s
+            node = ev.node
+        ends.append(t)
+    late = max(ends) + max(inst.deadline - inst.t0, inst.gap)
+    return late if math.isfinite(late) else inst.deadline
+
+
 def _with_gap_relaxation(inst: _Inst, solve) -> Optional[MeetingPlan]:
-    """Run ``solve(inst, relaxed)`` with the gap, then without it if nothing fits."""
+    """Run ``solve(inst, relaxed)``; if nothing fits, with the late deadline,
+    then without the gap."""
     plan = solve(inst, False)
+    if plan is None:
+        late = _late_deadline(inst)
+        if late > inst.deadline:
+            plan = solve(dataclasses.replace(inst, deadline=late), False)
+            if plan is not None:
+                plan.deadline_relaxed = True
     if plan is None and inst.gap > 0:
         plan = solve(dataclasses.replace(inst, gap=0.0), True)
     return plan
@@ -570,22 +606,33 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
     dist[:, 1] = 0
     transit[1, :] = 0
     dist[1, :] = 0
+    # "met" counts the meetings behind the robot (0 before the new meeting, 1 after)
+    is_meet = np.array([False, False] + [s.kind == MEET for s in stops])
+    met = np.zeros_like(dist)
+    met[is_meet, :] = 1
 
     manager = pywrapcp.RoutingIndexManager(len(nodes), 1, [0], [1])
     routing = pywrapcp.RoutingModel(manager)
     routing.SetArcCostEvaluatorOfAllVehicles(routing.RegisterTransitMatrix(dist.tolist()))
     routing.AddDimension(routing.RegisterTransitMatrix(transit.tolist()), H, H, False, "time")
     tdim = routing.GetDimensionOrDie("time")
+    routing.AddDimension(routing.RegisterTransitMatrix(met.tolist()), 0, 1, True, "met")
+    mdim = routing.GetDimensionOrDie("met")
     tdim.CumulVar(routing.Start(0)).SetRange(tk.lo(inst.start_time[r]), tk.lo(inst.start_time[r]))
 
     rew = [inst.reward[s.node] for s in stops if s.kind == FRONTIER]
+    # Lexicographic costs: a frontier after the meeting costs ``after_cost``
+    # per unit of reward, a dropped one ``after_cost + time_cost``; either
+    # outweighs any travel and meeting-time cost (at most ``time_cost``).
     time_cost = (len(nodes) + _MEET_TIME_WEIGHT + 1) * H
+    after_cost = time_cost * (int(math.ceil(sum(rew) / min(rew))) + 1) if rew else 0
     meet_idx, fixed_idx = [], []
     for k, s in enumerate(stops):
         idx = manager.NodeToIndex(k + 2)
         if s.kind == FRONTIER:
-            pen = int(min(time_cost * inst.reward[s.node] / min(rew), 1e15))
-            routing.AddDisjunction([idx], pen)
+            q = inst.reward[s.node] / min(rew)
+            routing.AddDisjunction([idx], int(min((after_cost + time_cost) * q, 4e18)))
+            mdim.SetCumulVarSoftUpperBound(idx, 0, int(min(after_cost * q, 4e18)))
         elif s.kind == FIXED:
             ev = inst.fixed[r][s.ref]
             tdim.CumulVar(idx).SetRange(*tk.window(ev.earliest_s, ev.latest_s))
@@ -734,7 +781,7 @@ def solve_tsptw(problem: MeetingProblem, time_cap_s: float = 0.05) -> MeetingPla
         useful = set(_useful_frontiers(x, 0, windows[0])) | set(_useful_frontiers(x, 1, windows[1]))
         top = sum(x.reward[f] for f in useful)
         for k, first in enumerate((0, 1) if useful else ()):
-            if best.reward >= top - 1e-9 and best.meet_time_s <= x.lb + TIME_TOL_S:
+            if best.reward_before >= top - 1e-9 and best.meet_time_s <= x.lb + TIME_TOL_S:
                 break                        # every frontier at the earliest meeting: unbeatable
             best = _better(x, best, _two_stage(x, first, relaxed, deadline_wall, 4 - 2 * k, windows))
         return best
@@ -765,6 +812,7 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
     y = {c: model.NewBoolVar(f"y{c}") for c in cands}
     model.AddExactlyOne(y.values())
     visit: List[Dict[int, cp_model.IntVar]] = [{}, {}]     # frontier node -> visited literal
+    before: List[Dict[int, cp_model.IntVar]] = [{}, {}]    # frontier node -> visited before the meeting
     arcs_all: List[List[Tuple[int, int, cp_model.IntVar]]] = [[], []]
     stops_all: List[List[_Stop]] = [[], []]
     travel_terms = []
@@ -811,6 +859,10 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
                     model.Add(T[u] == M).OnlyEnforceIf(y[su.node])
                 else:
                     visit[r][su.node] = skip.Not()
+                    b = model.NewBoolVar(f"before{r}_{u}")     # visited before the new meeting
+                    model.AddImplication(b, skip.Not())
+                    model.Add(T[u] <= M).OnlyEnforceIf(b)
+                    before[r][su.node] = b
             for v in range(n):
                 sv = stops[v]
                 if v == u or (su.kind == MEET and sv.kind == MEET):
@@ -840,6 +892,7 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
     rmax = max(inst.reward.values()) if inst.reward else 1.0
     w = {f: max(1, int(round(inst.reward[f] / rmax * 1e6))) for f in inst.frontiers}
     reward_expr = sum(w[f] * lit for r in (0, 1) for f, lit in visit[r].items())
+    before_expr = sum(w[f] * lit for r in (0, 1) for f, lit in before[r].items())
     travel_expr = sum(travel_terms)
 
     solver = cp_model.CpSolver()
@@ -848,8 +901,9 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
     solver.parameters.linearization_level = 0    # propagation beats the LP on these small circuits
     solver.parameters.cp_model_probing_level = 0
     status_name, best_arcs = "UNKNOWN", None
-    # lexicographic objective: reward, then meeting time, then travel
-    for phase, (expr, maximise) in enumerate(((reward_expr, True), (M, False), (travel_expr, False))):
+    # lexicographic objective: reward before the meeting, reward, meeting time, travel
+    phases = ((before_expr, True), (reward_expr, True), (M, False), (travel_expr, False))
+    for phase, (expr, maximise) in enumerate(phases):
         left = t_end - time.perf_counter()
         if left <= 0:
             break
@@ -893,8 +947,8 @@ def solve_mip(problem: MeetingProblem, time_cap_s: float = 2.0, workers: int = 1
     meeting copies} (skipped optional nodes take a self-loop), integer arrival
     ticks linked by the chosen arcs, rank variables for the order of the
     confirmed events; one shared meeting choice and time; each frontier to at
-    most one robot.  The objective is lexicographic (reward, meeting time,
-    travel), solved in three phases.  ``workers=1`` with a fixed seed keeps
+    most one robot.  The objective is lexicographic (reward before the
+    meeting, reward, meeting time, travel), solved in four phases.  ``workers=1`` with a fixed seed keeps
     the result reproducible when the cap is not hit; a plan found before the
     cap is returned even if not proven optimal.
     """
@@ -976,7 +1030,7 @@ def check_plan(problem: MeetingProblem, plan: MeetingPlan) -> List[str]:
     gap = 0.0 if plan.min_gap_relaxed else inst.gap
     if not (mt >= inst.t0 + gap - tol):
         out.append(f"meeting at {mt:.3f} s is earlier than t0 + gap = {inst.t0 + gap:.3f} s")
-    if not (mt <= inst.deadline + tol):
+    if not (mt <= inst.deadline + tol or plan.deadline_relaxed and mt <= _late_deadline(inst) + tol):
         out.append(f"meeting at {mt:.3f} s is after the deadline {inst.deadline:.3f} s")
     fi, fj = set(plan.frontiers_i), set(plan.frontiers_j)
     if fi & fj:
