@@ -38,6 +38,7 @@ HANDSHAKE_TIMEOUT_S = 15.0
 SPONTANEOUS_COOLDOWN_S = 30.0
 RETRY_GAP_S = 60.0        # a missed meeting is retried at the same place this much later
 CHECK_PERIOD_S = 2.0
+DECISION_WAIT_S = 5.0     # how long past the operator's interaction time a messenger waits for it
 SPARE_S = 10.0            # time to spare at a meeting point that is worth a frontier detour
 GIVE_UP_MISSES = 3        # consecutive misses after which a ring partner counts as lost
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
@@ -137,12 +138,32 @@ class FlyKitesRobot:
             actions.append(Send(Packet(self.name, self.forward_to, self.forward_notice)))
         self._spontaneous(obs, actions)
         self._events(obs, actions)
+        if self._awaiting_decision(obs):
+            # The operator is deciding on a task we (or someone) just brought:
+            # stay and keep our data coming, so the relay decision is made
+            # with us here and leaves with us (instead of waiting for the
+            # next messenger, a T_h later).
+            if self.driver.goal is not None:
+                actions.append(Stop())
+                self.driver.goal = None
+            if now - self.last_contact.get(OPERATOR, -math.inf) >= 2.0:
+                self._send_data(OPERATOR, actions, meeting_with=OPERATOR)
+            return actions
+        if self.role is not None and self.mode == "transition" and self.plan:
+            self._drop_needless_handovers()
         if self.handshake is None and now >= self.linger_until:
             if self.role is not None and not (self.mode == "transition" and self.plan):
                 self._relay_move(obs, actions)
             else:
                 self._move(obs, actions)
         return actions
+
+    def _awaiting_decision(self, obs: Observation) -> bool:
+        if OPERATOR not in obs.neighbours or self.role is not None or self.handshake is not None:
+            return False
+        window = self.config.operator_interaction_s + DECISION_WAIT_S
+        return any(n.status == "received" and 0.0 <= self.now - n.received_s <= window
+                   for n in self.tasks.values())
 
     # ---------------------------------------------------------------- data
     def my_state(self) -> RobotState:
@@ -382,6 +403,11 @@ class FlyKitesRobot:
             if hs.planner and hs.agreement is not None:
                 return   # adopted already; the partner will catch up or miss it
             self.log.add(self.now, "handshake_timeout", partner=partner)
+            if hs.event in self.plan:
+                # The partner is here but does not answer for this meeting
+                # (its ring view differs from ours): count it as a miss, so
+                # a partner that never answers is left after GIVE_UP_MISSES.
+                self._missed(hs.event)
 
     def _plan_with(self, hs: Handshake, actions: List) -> None:
         """Steps (I)-(III) of a meeting, on the planner's side (eq. 5, eq. 6)."""
@@ -494,6 +520,32 @@ class FlyKitesRobot:
         if self.handshake is not None and self.handshake.partner not in [e.partner for e in self.plan]:
             self.handshake = None
         self.log.add(self.now, "relay_role", task_id=ra.task_id, index=ra.index, direct=direct)
+
+    def _knows_decision(self, partner: str) -> bool:
+        """Evidence (its state, spread in the fleet's data) that ``partner``
+        already has our relay decision: a chain member in relay mode, or a
+        neighbour that has re-linked the ring without us."""
+        ra = self.role
+        st = self.states.get(partner)
+        if ra is None or st is None or st.stamp_s < ra.stamp_s:
+            return False
+        if partner in ra.chain:
+            return st.mode in ("transition", "relay", "task")
+        return self.name not in (st.pred, st.succ)
+
+    def _drop_needless_handovers(self) -> None:
+        """Stage I of III-C1 keeps a meeting only to hand the decision on;
+        once the partner is known to have it, go straight to the anchor."""
+        hs_partner = self.handshake.partner if self.handshake is not None else None
+        keep = [e for e in self.plan
+                if e.kind != "meet" or e.partner == hs_partner or not self._knows_decision(e.partner)]
+        if len(keep) < len(self.plan):
+            for e in self.plan:
+                if e not in keep:
+                    self.log.add(self.now, "handover_skipped", partner=e.partner,
+                                 task_id=self.role.task_id if self.role else -1)
+            self.plan = keep
+            self.heading_to = None
 
     def _apply_ring_change(self, rc: RingChange) -> None:
         """The operator changed our ring neighbours (III-C1 stage II/III, III-C2)."""

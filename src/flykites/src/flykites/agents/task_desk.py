@@ -197,7 +197,10 @@ class TaskDesk:
             st = op.states.get(name)
             heard = max(st.stamp_s if st is not None else 0.0, op.returns.get(name, 0.0))
             task = self.tasks.get(self.busy[name]) if name in self.busy else None
-            if task is None:
+            asks = any(r.robot == name and r.status in ("received", "confirmed") for r in self.tasks.values())
+            if task is None and asks:
+                limit = 2.0 * horizon     # a robot that asked for help may wait at p_k, out of the ring's way
+            elif task is None:
                 limit = horizon
             elif task.status == "assigned":
                 limit = 2.0 * horizon     # it may be waiting at its anchor for the others
@@ -356,14 +359,19 @@ class TaskDesk:
         if rec.robot in self.busy:
             return False          # the task robot serves another task right now
         available = len(free)
+        standing = any(r.status in ("assigned", "active") for r in self.tasks.values())
         op_target: Optional[Point] = None
         if not self.options.chains:
             # op-dm: no chain; the operator walks until it links the task robot.
             m = operator_advance(topo, 0)
             op_target = topo.anchor(m)
             topo = topology_with_operator_at(topo, m)
-        elif topo.n_relays > available or (self.options.operator_moves and
+        elif topo.n_relays > available or (self.options.operator_moves and not standing and
                                            topo.n_relays > max(1, int(available * op.config.max_relay_fraction))):
+            # The operator walks when the chain needs more robots than are
+            # free, or (III-B3) more than max_relay_fraction of them while no
+            # other chain stands (walking away would break that chain; with
+            # robots enough the task is served in parallel from here).
             if not self.options.operator_moves:
                 self._unservable(rec, f"needs {topo.n_relays} relay robots, only {available} can serve "
                                       f"and the operator stays where it is")
@@ -373,6 +381,12 @@ class TaskDesk:
             topo = topology_with_operator_at(topo, m)
         if op_target is not None and any(r.status in ("assigned", "active") for r in self.tasks.values()):
             return False          # walking away would break the chains already standing
+        if op_target is not None and self.options.chains and messenger not in self.ring:
+            # Only a messenger with ring meetings ahead carries the decision
+            # and the operator's new place to the others; a robot waiting
+            # here to rejoin would leave the fleet heading for where the
+            # operator used to be.  Wait for the next ring messenger.
+            return False
         L = topo.n_relays
         candidates = self._candidates(messenger, L, rec.robot)
         if len(candidates) < L:
