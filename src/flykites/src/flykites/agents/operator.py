@@ -138,8 +138,17 @@ class FlyKitesOperator:
                 self.desk.insert_waiting(src)
             self.desk.try_assign(src)
         busy = any(r.status in ("assigned", "active") for r in self.desk.tasks.values())
-        if self.move_enabled and self.desk.options.operator_moves and not busy and self._pending_walk is None:
+        if self.move_enabled and self.desk.options.operator_moves and not busy and self._pending_walk is None \
+                and self._carries_news(src):
             self._follow_fleet()
+
+    def _carries_news(self, src: str) -> bool:
+        """Whether robot ``src`` will take our new position to the fleet: it is
+        on the ring with a meeting ahead.  Walking away after the visit of a
+        robot that only waits here would leave the others heading for where
+        the operator used to be."""
+        st = self.states.get(src)
+        return src in self.desk.ring and st is not None and any(e.kind == "meet" for e in st.plan)
 
     # -- the human's actions (scripted in simulation, services in ROS) -------------------
     def confirm_task(self, task_id: int, duration_s: Optional[float] = None) -> bool:
