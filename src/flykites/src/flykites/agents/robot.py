@@ -403,10 +403,13 @@ class FlyKitesRobot:
             if hs.planner and hs.agreement is not None:
                 return   # adopted already; the partner will catch up or miss it
             self.log.add(self.now, "handshake_timeout", partner=partner)
-            if hs.event in self.plan:
-                # The partner is here but does not answer for this meeting
-                # (its ring view differs from ours): count it as a miss, so
-                # a partner that never answers is left after GIVE_UP_MISSES.
+            st = self.states.get(partner)
+            if hs.event in self.plan and st is not None and st.stamp_s >= hs.started_s and \
+                    not any(e.kind == "meet" and e.partner == self.name for e in st.plan):
+                # The partner is here, talks, but has no meeting with us (its
+                # ring view differs from ours): count it as a miss, so such a
+                # partner is left after GIVE_UP_MISSES.  A partner that is
+                # only busy with its other neighbour is simply asked again.
                 self._missed(hs.event)
 
     def _plan_with(self, hs: Handshake, actions: List) -> None:

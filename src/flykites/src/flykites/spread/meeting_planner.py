@@ -545,6 +545,7 @@ def _mutual_windows(inst: _Inst) -> Tuple[Dict[int, Tuple[float, float]], Dict[i
 
 _MEET_TIME_WEIGHT = 2        # cost per tick of a later meeting (travel costs 1 per tick)
 _ROUTING_SOLUTION_LIMIT = 200
+_MAX_RESTARTS = 4            # seeded restarts from frontier meeting nodes, earliest meeting first
 _MIN_CALL_S = 0.005          # least wall time given to one routing call
 # deterministic first solution; see _route_one for the other starts
 _FIRST_SOLUTION = "PARALLEL_CHEAPEST_INSERTION"
@@ -661,12 +662,16 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
     # those nodes' routes without frontiers (and from the earliest one when
     # the heuristic finds nothing).
     frontier_set = set(frontiers)
+    restarts = 0
     for seed in [None] + seeds:
         if seed is None:
             sol = routing.SolveWithParameters(params)
         else:
             if best is not None and next(x.node for x in seed if x.kind == MEET) not in frontier_set:
                 continue
+            if best is not None and restarts >= _MAX_RESTARTS:
+                break
+            restarts += 1
             init = routing.ReadAssignmentFromRoutes([[where[(x.kind, x.node, x.ref)] for x in seed]], True)
             sol = routing.SolveFromAssignmentWithParameters(init, params) if init is not None else None
         if sol is not None and (best_cost is None or sol.ObjectiveValue() < best_cost):
