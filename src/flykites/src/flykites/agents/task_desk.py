@@ -203,7 +203,10 @@ class TaskDesk:
             elif task is None:
                 limit = horizon
             elif task.status == "assigned":
-                limit = 2.0 * horizon     # it may be waiting at its anchor for the others
+                # It may wait at its anchor (or at p_k) for the others, out of
+                # everyone's reach until the chain is up: a transition can take
+                # many T_h, and a false loss would cost the task.
+                limit = 4.0 * horizon
             else:
                 continue                  # a standing chain talks through its heartbeat
             if op.now - heard > limit:
