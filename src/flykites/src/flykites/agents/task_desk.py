@@ -197,6 +197,9 @@ class TaskDesk:
             st = op.states.get(name)
             heard = max(st.stamp_s if st is not None else 0.0, op.returns.get(name, 0.0))
             task = self.tasks.get(self.busy[name]) if name in self.busy else None
+            if task is not None and task.roles:
+                # A new chain starts a new wait: count from its assignment.
+                heard = max([heard] + [ra.stamp_s for ra in task.roles.values()])
             asks = any(r.robot == name and r.status in ("received", "confirmed") for r in self.tasks.values())
             if task is None and asks:
                 limit = 2.0 * horizon     # a robot that asked for help may wait at p_k, out of the ring's way
@@ -451,19 +454,37 @@ class TaskDesk:
                       and self.op.now - self.op.returns.get(n, -math.inf) <= horizon]
             if len(recent) >= count:
                 return recent
-        if messenger in self.ring and messenger not in exclude:
+        ring = self._reported_ring(messenger) or self.ring
+        if messenger in ring and messenger not in exclude:
             try:
-                return [messenger] + relay_robots_after(messenger, self.ring, count - 1,
+                return [messenger] + relay_robots_after(messenger, ring, count - 1,
                                                         exclude=exclude | {messenger})
             except ValueError:
                 return []
-        if messenger in self.ring:
+        if messenger in ring:
             try:
-                return relay_robots_after(messenger, self.ring, count, exclude=exclude)
+                return relay_robots_after(messenger, ring, count, exclude=exclude)
             except ValueError:
                 return []
         free = [n for n in self.ring + self.waiting if n not in exclude]
         return free if len(free) >= count else []
+
+    def _reported_ring(self, messenger: str) -> Optional[List[str]]:
+        """The ring as the robots report it (each state names its successor),
+        walked from the messenger; None unless the walk closes into a cycle of
+        robots the operator counts on the ring.  The decision travels along
+        the robots' own links, so the relays must follow those, not the
+        operator's record, when the two differ (a ring change still on its way)."""
+        walk = [messenger]
+        while True:
+            st = self.op.states.get(walk[-1])
+            nxt = st.succ if st is not None else ""
+            if nxt == messenger:
+                break
+            if nxt in ("", "-") or nxt in walk or nxt not in self.ring:
+                return None
+            walk.append(nxt)
+        return walk if len(walk) >= 2 else None
 
     def _ready(self, name: str) -> Tuple[float, Point]:
         """When and where robot ``name`` will learn of its role: now if it is
