@@ -538,15 +538,15 @@ class FlyKitesRobot:
 
     def _drop_needless_handovers(self) -> None:
         """Stage I of III-C1 keeps a meeting only to hand the decision on;
-        once the partner is known to have it, go straight to the anchor."""
+        once the partner is known to have it, go straight to the anchor
+        (called only while we hold a role)."""
         hs_partner = self.handshake.partner if self.handshake is not None else None
         keep = [e for e in self.plan
                 if e.kind != "meet" or e.partner == hs_partner or not self._knows_decision(e.partner)]
         if len(keep) < len(self.plan):
             for e in self.plan:
                 if e not in keep:
-                    self.log.add(self.now, "handover_skipped", partner=e.partner,
-                                 task_id=self.role.task_id if self.role else -1)
+                    self.log.add(self.now, "handover_skipped", partner=e.partner, task_id=self.role.task_id)
             self.plan = keep
             self.heading_to = None
 

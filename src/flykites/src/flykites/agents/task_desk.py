@@ -385,13 +385,14 @@ class TaskDesk:
             m = operator_advance(topo, max(1, int(available * op.config.max_relay_fraction)))
             op_target = topo.anchor(m)
             topo = topology_with_operator_at(topo, m)
-        if op_target is not None and any(r.status in ("assigned", "active") for r in self.tasks.values()):
+        if op_target is not None and standing:
             return False          # walking away would break the chains already standing
         if op_target is not None and self.options.chains and messenger not in self.ring:
-            # Only a messenger with ring meetings ahead carries the decision
-            # and the operator's new place to the others; a robot waiting
-            # here to rejoin would leave the fleet heading for where the
-            # operator used to be.  Wait for the next ring messenger.
+            # Only a messenger on the ring (its next meetings are with ring
+            # neighbours) carries the decision and the operator's new place
+            # to the others; a robot waiting here to rejoin would leave the
+            # fleet heading for where the operator used to be.  Wait for the
+            # next ring messenger.
             return False
         L = topo.n_relays
         candidates = self._candidates(messenger, L, rec.robot)
