@@ -61,6 +61,7 @@
     <param name="events_out" value="$(arg events_out)"/>
     <param name="shutdown_on_done" value="$(arg shutdown_on_done)"/>
     <param name="time_limit_s" value="$(arg time_limit_s)"/>
+    <param name="tasks" value="$(arg tasks)"/>
     <param name="world_name" value="$(eval arg('world').split('/')[-1].rsplit('.', 1)[0])"/>
   </node>
 

@@ -192,6 +192,42 @@ def test_monitor_times_coverage_and_counts_events(tmp_path):
     assert json.loads(out.read_text())["operator_map_time_s"] == 30.0
 
 
+def test_monitor_checks_tasks_from_true_poses_and_waits_for_them():
+    from flykites.comm import LineOfSightModel
+    from flykites.world.tasks import TaskSpec
+    g = corridor()
+    tasks = [TaskSpec(1, (10.0, 3.0), 1.0, 2.0), TaskSpec(2, (11.0, 1.0), 0.5, 2.0)]
+    mon = MissionMonitor(g, (2.05, 1.55), 0.15, coverage_goal=0.99, tasks=tasks,
+                         link_model=LineOfSightModel(g, 5.0))
+    full = np.where(mon.reachable, 0, -1).astype(np.int8)
+    mon.operator_map_at(full, 1.0)
+    assert mon.operator_map_time_s == 1.0 and not mon.done   # the tasks are still open
+    mon.detection(1, "robot_1", 1.0)
+    # robot_1 at the task behind the wall, the operator beyond the link range: no chain
+    for k in range(4):
+        mon.poses({"robot_1": (10.0, 3.0), OPERATOR: (2.0, 3.0), "robot_2": (6.0, 3.0)}, 2.0 + 0.5 * k)
+    assert mon.task_monitor.tasks[1].hold_start_s is None
+    # robot_2 relays through the door: linked chain operator - robot_2 - robot_1 (5 m links)
+    chain_pose = {"robot_1": (10.0, 3.0), OPERATOR: (5.0, 1.5), "robot_2": (8.1, 1.5)}
+    for k in range(4):
+        mon.poses(chain_pose, 4.0 + 0.5 * k)
+    assert mon.task_monitor.tasks[1].completed_s is None        # held 1.5 s < T_k = 2 s
+    mon.poses({"robot_1": (10.0, 3.0), OPERATOR: (2.0, 3.0), "robot_2": (6.0, 3.0)}, 6.0)
+    assert mon.task_monitor.tasks[1].breaks == 1                # the break restarts the clock
+    for k in range(5):
+        mon.poses(chain_pose, 6.5 + 0.5 * k)
+    assert mon.task_monitor.tasks[1].completed_s == 8.5
+    assert not mon.done
+    mon.event(event(9.0, OPERATOR, "task_unservable", task_id=2, reason="needs 9 relays"))
+    assert mon.done
+    m = mon.metrics()
+    assert m["task_completion_pct"] == 50.0 and m["finish_time_s"] is None
+    assert m["avg_task_latency_s"] == pytest.approx(7.5)
+    by_id = {t["id"]: t for t in m["tasks"]}
+    assert by_id[1]["chain"] == ["robot_1", "robot_2", OPERATOR]
+    assert by_id[2]["unservable_reason"] == "needs 9 relays"
+
+
 # --------------------------------------------------------------------------- conversions
 
 def test_event_round_trip_keeps_points_and_numbers():

@@ -15,8 +15,11 @@ one entry per task with the first time of every task event.
 
 Parameters: ``~robots``, ``~out`` (metrics.json path, "" = none),
 ``~shutdown_on_done`` (end the node, and with ``required="true"`` the launch,
-once the operator holds the map), ``~time_limit_s`` (sim; also ends it),
-``~world_name``, ``~seed``.  Publishes ``/flykites/monitor/status``
+once the mission is done), ``~time_limit_s`` (sim; also ends it),
+``~world_name``, ``~seed``, ``~tasks`` (task file: the monitor then checks
+Def. 2 from ``/<agent>/ground_truth`` every ``dt_s`` of mission time with the
+radio's link model ``~link_model`` and ``~range_m``, writes Table I's task
+columns, and the mission is done only when every task is finished).  Publishes ``/flykites/monitor/status``
 (flykites_msgs/MissionStatus) every second of mission time.
 """
 
@@ -28,9 +31,11 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from flykites.agents.interface import AgentEvent
+from flykites.agents.interface import OPERATOR, AgentEvent
 from flykites.grid import Grid
 from flykites.mapping import coverage, known_free_area_m2, reachable_mask
+from flykites.sim.metrics import task_entries, task_summary
+from flykites.sim.task_monitor import TaskMonitor
 
 Point = Tuple[float, float]
 
@@ -47,10 +52,21 @@ class MissionMonitor:
         start: deployment point (m); the reachable area is counted from it.
         radius_m: robot radius (m).
         coverage_goal: share (0..1) that counts as explored.
+        tasks: the mission's task specs; with them the monitor checks Def. 2
+            from the true poses (:meth:`poses`) exactly as the embedded
+            simulator does, and the mission is done only when every task is
+            accomplished or reported unservable.
+        link_model: ``linked(a_xy, b_xy) -> bool`` of the radio (needed with ``tasks``).
     """
 
-    def __init__(self, truth: Grid, start: Point, radius_m: float, coverage_goal: float = 0.99) -> None:
+    def __init__(self, truth: Grid, start: Point, radius_m: float, coverage_goal: float = 0.99,
+                 tasks: Sequence = (), link_model=None) -> None:
+        if tasks and link_model is None:
+            raise ValueError("checking tasks needs the radio's link model")
         self.truth = truth
+        self.task_specs = list(tasks)
+        self.task_monitor = TaskMonitor(self.task_specs, link_model, None) if self.task_specs else None
+        self.link_model = link_model
         self.reachable = reachable_mask(truth, start, radius_m)
         self.goal = coverage_goal
         self.union = np.full(truth.shape, -1, dtype=np.int8)
@@ -84,7 +100,32 @@ class MissionMonitor:
 
     def event(self, ev: AgentEvent) -> None:
         self.events.append(ev)
+        tid = ev.get("task_id")
+        if tid is not None and self.task_monitor is not None:
+            if ev.kind in ("task_unservable", "task_rejected"):
+                self.task_monitor.mark_unservable(int(tid), str(ev.get("reason", ev.kind)))
+            elif ev.kind in ("task_confirmed", "task_assigned"):   # a postponed task came back
+                self.task_monitor.unservable.pop(int(tid), None)
         self._tick(ev.time_s)
+
+    def poses(self, positions: Dict[str, Point], t: float) -> None:
+        """True (x, y) [m] of every agent at mission time ``t`` [s]: one Def. 2 check."""
+        self._tick(t)
+        if self.task_monitor is None:
+            return
+        names = sorted(positions)
+        links = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]
+                 if self.link_model.linked(positions[a], positions[b])]
+        owners = {tid: robot for tid, (robot, _seen) in self.detections.items()}
+        seen = {tid: seen_s for tid, (_robot, seen_s) in self.detections.items()}
+        self.task_monitor.observe(t, positions, owners, links, seen)
+
+    def tasks_finished(self) -> bool:
+        """Every task accomplished (from the truth) or reported unservable by the operator."""
+        if self.task_monitor is None:
+            return True
+        return all(truth.completed_s is not None or tid in self.task_monitor.unservable
+                   for tid, truth in self.task_monitor.tasks.items())
 
     def detection(self, task_id: int, robot: str, t: float) -> None:
         if task_id not in self.detections:
@@ -92,7 +133,8 @@ class MissionMonitor:
 
     @property
     def done(self) -> bool:
-        return self.operator_map_time_s is not None
+        """The operator holds the map and every task is finished (as ``run_mission`` ends)."""
+        return self.operator_map_time_s is not None and self.tasks_finished()
 
     def metrics(self, wall_s: Optional[float] = None, **extra: Any) -> Dict[str, Any]:
         """The metrics dict (JSON-ready); ``extra`` keys are added as given."""
@@ -115,6 +157,7 @@ class MissionMonitor:
             "exploration_time_s": self.exploration_time_s,
             "operator_map_time_s": self.operator_map_time_s,
             "tasks": self.task_entries(),
+            **self.task_columns(),
             "meetings": kinds.get("meeting", 0),
             "spontaneous_meetings": kinds.get("spontaneous_meeting", 0),
             "missed_meetings": kinds.get("meeting_missed", 0),
@@ -133,8 +176,18 @@ class MissionMonitor:
             out["rtf"] = round(sim_s / wall_s, 2) if wall_s > 0 else None
         return out
 
+    def task_columns(self) -> Dict[str, Any]:
+        """Table I's task columns (as :func:`flykites.sim.metrics.task_summary`); empty without task specs."""
+        if self.task_monitor is None:
+            return {}
+        return task_summary(self.task_entries(), self.operator_map_time_s)
+
     def task_entries(self) -> List[Dict[str, Any]]:
-        """Per task: who saw it first and when, and the first time of each task event kind."""
+        """Per task: with task specs, the embedded simulator's entries (stages
+        T1-T5 from the truth); without, who saw it first and when, and the
+        first time of each task event kind."""
+        if self.task_monitor is not None:
+            return task_entries(self.task_monitor, self.events)
         by_task: Dict[int, Dict[str, float]] = {}
         for ev in self.events:
             tid = ev.get("task_id")
@@ -189,8 +242,19 @@ class MonitorNode:
         if start is None:
             p = rospy.wait_for_message("/world/start", PointStamped).point
             start = (p.x, p.y)
+        tasks = []
+        tasks_path = rospy.get_param("~tasks", "")
+        if tasks_path:
+            from flykites.world.tasks import load_tasks
+            tasks = load_tasks(tasks_path)
+        link_model = None
+        if tasks:
+            from .radio_node import load_factory
+            factory = load_factory(rospy.get_param("~link_model", "flykites.comm:LineOfSightModel"))
+            link_model = factory(truth, float(rospy.get_param("~range_m", config.link_range_m)))
         self.core = MissionMonitor(truth, (float(start[0]), float(start[1])), config.robot_radius_m,
-                                   config.coverage_goal)
+                                   config.coverage_goal, tasks=tasks, link_model=link_model)
+        self.positions: Dict[str, Point] = {}
         self._grid_array = grid_array_np
         self.wall0: Optional[float] = None
         self.status_pub = rospy.Publisher("/flykites/monitor/status", fm.MissionStatus, queue_size=2, latch=True)
@@ -204,8 +268,26 @@ class MonitorNode:
                                               queue_size=20))
             self.subs.append(rospy.Subscriber("/%s/flykites/mode" % n, String, self._on_mode, callback_args=n,
                                               queue_size=2))
+        if tasks:
+            # Def. 2 is checked from the true poses every engine step of mission time.
+            from nav_msgs.msg import Odometry
+            for n in self.robots + [OPERATOR]:
+                self.subs.append(rospy.Subscriber("/%s/ground_truth" % n, Odometry, self._on_pose,
+                                                  callback_args=n, queue_size=2))
+            self.task_timer = rospy.Timer(rospy.Duration(config.dt_s), self._on_task_timer)
         rospy.on_shutdown(self.write)
         self.timer = rospy.Timer(rospy.Duration(1.0), self._on_timer)
+
+    def _on_pose(self, msg, name: str) -> None:
+        p = msg.pose.pose.position
+        with self.lock:
+            self.positions[name] = (p.x, p.y)
+
+    def _on_task_timer(self, _event) -> None:
+        now = self.rospy.get_rostime().to_sec()
+        with self.lock:
+            if self.positions:
+                self.core.poses(dict(self.positions), now)
 
     def _stamp(self, msg) -> float:
         return msg.header.stamp.to_sec()

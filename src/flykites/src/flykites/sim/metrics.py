@@ -30,14 +30,7 @@ def compute_metrics(world, method: str, robots: int, seed: int, config, engine, 
     planner_ms = [float(ev.get("wall_ms")) for ev in events if ev.kind == "planner_call"]
     operator = engine.agents.get(OPERATOR)
     op_map = operator.known_map() if operator is not None else None
-    tasks = _task_entries(monitor, events)
-    done = [t for t in tasks if t["completed_s"] is not None]
-    latencies = [t["completed_s"] - t["discovered_s"] for t in done if t["discovered_s"] is not None]
-    transitions = [t["stages"]["T3"] + t["stages"]["T5"] for t in done
-                   if t["stages"]["T3"] is not None and t["stages"]["T5"] is not None]
-    finish = None
-    if recorder.operator_map_time_s is not None and len(done) == len(tasks):
-        finish = max([recorder.operator_map_time_s] + [t["completed_s"] for t in done])
+    tasks = task_entries(monitor, events)
     update_gap = _max_update_gap(events, engine.time_s)
     sim_s = engine.time_s
     return {
@@ -53,11 +46,7 @@ def compute_metrics(world, method: str, robots: int, seed: int, config, engine, 
         "operator_coverage": round(recorder.operator_cov, 4),
         "exploration_time_s": recorder.exploration_time_s,
         "operator_map_time_s": recorder.operator_map_time_s,
-        "finish_time_s": finish,
-        "task_completion_pct": round(100.0 * len(done) / len(tasks), 1) if tasks else None,
-        "avg_task_latency_s": round(float(np.mean(latencies)), 2) if latencies else None,
-        "max_task_latency_s": round(float(np.max(latencies)), 2) if latencies else None,
-        "avg_transition_s": round(float(np.mean(transitions)), 2) if transitions else None,
+        **task_summary(tasks, recorder.operator_map_time_s),
         "tasks": tasks,
         "meetings": kinds.get("meeting", 0),
         "spontaneous_meetings": kinds.get("spontaneous_meeting", 0),
@@ -77,6 +66,28 @@ def compute_metrics(world, method: str, robots: int, seed: int, config, engine, 
     }
 
 
+def task_summary(tasks: List[Dict[str, Any]], operator_map_time_s: Optional[float]) -> Dict[str, Any]:
+    """Table I's task columns from the per-task entries of :func:`task_entries`.
+
+    The finish time is the later of the operator's map time and the last
+    completion, and exists only when every task was accomplished.
+    """
+    done = [t for t in tasks if t["completed_s"] is not None]
+    latencies = [t["completed_s"] - t["discovered_s"] for t in done if t["discovered_s"] is not None]
+    transitions = [t["stages"]["T3"] + t["stages"]["T5"] for t in done
+                   if t["stages"]["T3"] is not None and t["stages"]["T5"] is not None]
+    finish = None
+    if operator_map_time_s is not None and len(done) == len(tasks):
+        finish = max([operator_map_time_s] + [t["completed_s"] for t in done])
+    return {
+        "finish_time_s": finish,
+        "task_completion_pct": round(100.0 * len(done) / len(tasks), 1) if tasks else None,
+        "avg_task_latency_s": round(float(np.mean(latencies)), 2) if latencies else None,
+        "max_task_latency_s": round(float(np.max(latencies)), 2) if latencies else None,
+        "avg_transition_s": round(float(np.mean(transitions)), 2) if transitions else None,
+    }
+
+
 def _max_update_gap(events, end_s: float) -> Optional[float]:
     """Longest time the operator went without a robot's data (eq. 6's latency)."""
     times = sorted(ev.time_s for ev in events if ev.kind == "operator_update")
@@ -86,7 +97,8 @@ def _max_update_gap(events, end_s: float) -> Optional[float]:
     return round(float(gaps.max()), 2)
 
 
-def _task_entries(monitor, events) -> List[Dict[str, Any]]:
+def task_entries(monitor, events) -> List[Dict[str, Any]]:
+    """One metrics.json entry per task of ``monitor`` (a :class:`TaskMonitor`), with stages T1-T5."""
     by_task: Dict[int, Dict[str, float]] = {}
     relays: Dict[int, int] = {}
     for ev in events:

@@ -38,23 +38,37 @@ class TaskMonitor:
         self.unservable: Dict[int, str] = {}
 
     def __call__(self, engine) -> None:
-        now = engine.time_s
+        positions = {n: (b.x, b.y) for n, b in engine.bodies.items() if b.alive}
+        self.observe(engine.time_s, positions, engine.task_owner, engine.links)
+
+    def observe(self, now: float, positions: Dict[str, Tuple[float, float]], owners: Dict[int, str],
+                links, seen_s: Optional[Dict[int, float]] = None) -> None:
+        """Advance every task's Def. 2 clock by one observation of the truth.
+
+        Args:
+            now: mission time [s].
+            positions: true (x, y) [m] of every living agent (a dead one is absent).
+            owners: task id -> the robot that saw it first (i_k).
+            links: the linked pairs (a, b) of agent names at ``now``.
+            seen_s: task id -> when its owner saw it [s], where known
+                (default ``now``: the embedded engine binds a task in the step).
+        """
         graph = None
         for tid, truth in self.tasks.items():
             if truth.completed_s is not None:
                 continue
-            if truth.robot is None and tid in engine.task_owner:
-                truth.robot = engine.task_owner[tid]
-                truth.discovered_s = now
+            if truth.robot is None and tid in owners:
+                truth.robot = owners[tid]
+                truth.discovered_s = (seen_s or {}).get(tid, now)
             if truth.robot is None:
                 continue
-            body = engine.bodies[truth.robot]
+            here = positions.get(truth.robot)
             p = truth.spec.location
-            at_task = body.alive and ((body.x - p[0]) ** 2 + (body.y - p[1]) ** 2) ** 0.5 <= AT_TASK_M
+            at_task = here is not None and ((here[0] - p[0]) ** 2 + (here[1] - p[1]) ** 2) ** 0.5 <= AT_TASK_M
             chain: Optional[List[str]] = None
             if at_task:
                 if graph is None:
-                    graph = _adjacency(engine.links)
+                    graph = _adjacency(links)
                 chain = _shortest_chain(graph, truth.robot, OPERATOR)
             if chain is not None:
                 if truth.hold_start_s is None:
