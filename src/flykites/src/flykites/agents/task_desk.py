@@ -97,6 +97,7 @@ class TaskDesk:
         self.ring: List[str] = list(operator.setup.robots)
         self.ring_changes: Dict[str, RingChange] = {}
         self.busy: Dict[str, int] = {}   # robot -> task it serves
+        self.dropped: Dict[str, float] = {}   # robot presumed lost -> when it was taken off the ring
         self.rejected: Dict[int, str] = {}
         self.waiting: List[str] = []     # released robots waiting at the operator to rejoin
         self.postponed: Dict[int, float] = {}
@@ -202,7 +203,10 @@ class TaskDesk:
                 heard = max([heard] + [ra.stamp_s for ra in task.roles.values()])
             asks = any(r.robot == name and r.status in ("received", "confirmed") for r in self.tasks.values())
             if task is None and asks:
-                limit = 2.0 * horizon     # a robot that asked for help may wait at p_k, out of the ring's way
+                # It waits at p_k for its chain, out of everyone's way and
+                # reach: silence is expected.  A dead one is found when its
+                # chain is assigned (the "assigned" limit below).
+                continue
             elif task is None:
                 limit = horizon
             elif task.status == "assigned":
@@ -217,7 +221,10 @@ class TaskDesk:
         return lost
 
     def _replan_broken(self) -> None:
-        """An assigned chain with a lost member never comes up: plan it again."""
+        """An assigned chain with a lost member never comes up: plan it again.
+        A robot taken off the ring as lost that is heard of again (it was only
+        out of reach) goes back in after its reported predecessor."""
+        self._restore_heard()
         lost = set(self.lost_robots())
         if not lost:
             return
@@ -234,7 +241,24 @@ class TaskDesk:
                 for name in rec.chain:
                     if self.busy.get(name) == rec.task_id:
                         self.busy.pop(name, None)
+        for name in lost:
+            if name in self.ring:
+                self.dropped[name] = self.op.now
         self.ring = [n for n in self.ring if n not in lost]
+
+    def _restore_heard(self) -> None:
+        op = self.op
+        for name, dropped_s in sorted(self.dropped.items()):
+            st = op.states.get(name)
+            heard = max(st.stamp_s if st is not None else 0.0, op.returns.get(name, 0.0))
+            if heard <= dropped_s or name in self.ring or name in self.busy or name in self.waiting:
+                continue
+            if st is None or st.mode not in ("spread", "messenger"):
+                continue      # a robot in a role or on its way home is re-inserted by the transitions
+            del self.dropped[name]
+            k = self.ring.index(st.pred) + 1 if st.pred in self.ring else len(self.ring)
+            self.ring.insert(k, name)
+            op.log.add(op.now, "ring_restored", robot=name, after=st.pred)
 
     def _by_priority(self) -> List[TaskRecord]:
         return sorted(self.tasks.values(), key=lambda r: (-r.priority, r.received_s, r.task_id))
