@@ -40,7 +40,6 @@ RETRY_GAP_S = 60.0        # a missed meeting is retried at the same place this m
 CHECK_PERIOD_S = 2.0
 DECISION_WAIT_S = 5.0     # how long past the operator's interaction time a messenger waits for it
 SPARE_S = 10.0            # time to spare at a meeting point that is worth a frontier detour
-LEAVE_RECHECK_MAX_S = 20.0  # longest time a "not yet" of the leave-in-time test is trusted
 GIVE_UP_MISSES = 3        # consecutive misses after which a ring partner counts as lost
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
@@ -105,7 +104,6 @@ class FlyKitesRobot:
         self.misses: Dict[str, int] = {}
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
-        self.leave_ok_until: Tuple[Optional[PlanEvent], Optional[Point], float] = (None, None, -1.0)
         self.here: Point = setup.start
         self.now = 0.0
         self.finished = False
@@ -728,22 +726,11 @@ class FlyKitesRobot:
     def _must_leave(self, ev: PlanEvent, target: Point) -> bool:
         if ev.kind == "return" and ev.task_id != SCHEDULED_RETURN:
             return True   # a messenger goes home right away
-        held_ev, held_target, until = self.leave_ok_until
-        if held_ev is ev and held_target == target and self.now < until:
-            return False
         field = self.knowledge.nav(self.now).field(target)
         if field is None:
             return True
-        slack = self.config.nav_slack
-        t = field.distance_to(self.here) / self.config.robot_speed_mps * slack
-        spare = ev.time_s - (self.now + t + 2.0 * CHECK_PERIOD_S)
-        if spare <= 0.0:
-            return True
-        # Moving at full speed for dt raises the path distance by at most
-        # v dt (the known map only grows), so the travel time by at most
-        # dt * slack: the answer stays "not yet" for spare / (1 + slack).
-        self.leave_ok_until = (ev, target, self.now + min(spare / (1.0 + slack), LEAVE_RECHECK_MAX_S))
-        return False
+        t = field.distance_to(self.here) / self.config.robot_speed_mps * self.config.nav_slack
+        return self.now + t + 2.0 * CHECK_PERIOD_S >= ev.time_s
 
     def _explore(self, ev: Optional[PlanEvent], actions: List) -> None:
         """Next frontier: first the ones allotted by the last meeting plan,
