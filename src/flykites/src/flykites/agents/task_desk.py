@@ -41,6 +41,7 @@ from ..relay.assignment import InfeasibleAssignment, bottleneck_assignment, rela
 from ..relay.topology import RelayTopology, operator_advance, relay_topology, topology_with_operator_at
 from ..relay.transitions import SpreadEvent, reinsertion_plan, repair_ring, ring_neighbours
 from .packets import ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
+from .robot import RETRY_GAP_S
 
 Point = Tuple[float, float]
 
@@ -290,8 +291,10 @@ class TaskDesk:
         (the messenger stands here, so its plan is the newest there is)."""
         waiting = [n for n in self.waiting if n not in self.busy]
         now = self.op.now
-        if len(waiting) >= 2 and not self.ring and messenger in waiting:
-            # Every robot served tasks: the ring starts again at the operator.
+        if len(waiting) >= 2 and len(self.ring) < 2 and messenger in waiting:
+            # Every robot (but at most one, which comes home by itself once
+            # it misses its partners) served tasks: the ring starts again at
+            # the operator.
             ring = waiting
             for k, name in enumerate(ring):
                 pred, succ = ring[k - 1], ring[(k + 1) % len(ring)]
@@ -621,6 +624,31 @@ class TaskDesk:
                 return tuple(rec.roles[n] for n in rec.chain if n in released)
         return ()
 
+    def _lone_meeting(self, rec: TaskRecord, released: List[str]) -> Optional[Tuple[PlanEvent, str]]:
+        """The next meeting the only robot left on the ring expects with a
+        released robot (from its last reported plan; relays report none),
+        moved on by the retry rule of missed meetings to a time that robot
+        can make from its anchor; None if there is no such robot."""
+        if len(self.ring) != 1:
+            return None
+        op = self.op
+        lone = self.ring[0]
+        st = op.states.get(lone)
+        if st is None:
+            return None
+        for ev in sorted((e for e in st.plan if e.kind == "meet" and e.partner in released),
+                         key=lambda e: e.time_s):
+            field_ = op.knowledge.nav(op.now).field(tuple(ev.point))
+            role = rec.roles.get(ev.partner)
+            if field_ is None or role is None:
+                continue
+            arrive = op.now + field_.distance_to(role.anchor) / op.config.robot_speed_mps * op.config.nav_slack
+            t = ev.time_s
+            while t < arrive:
+                t += op.config.meeting_wait_s + RETRY_GAP_S     # the robots' own retry times (robot._missed)
+            return PlanEvent("meet", lone, tuple(ev.point), t), ev.partner
+        return None
+
     def _assign_direct(self, rec: TaskRecord, released: List[str]) -> bool:
         """Serve ``rec`` with the robots just released from a chain."""
         topo = self._topology(rec, fresh_map=False)
@@ -677,7 +705,20 @@ class TaskDesk:
             # and brings its data home by itself.
             # The project's fallback: the released robots come to the operator
             # and join the ring behind the next messenger, whose plan is fresh.
+            # A ring of one robot is joined by the released robot that still
+            # holds a meeting with it (its handover meeting, III-C1 stage I).
+            keep = self._lone_meeting(rec, released)
+            keeper = keep[1] if keep is not None else None
+            if keep is not None:
+                lone = self.ring[0]
+                changes.append(RingChange(keeper, now, pred=lone, succ=lone, drop_partner="*", events=(keep[0],),
+                                          task_id=rec.task_id))
+                self.ring = [lone, keeper]
+                if keeper in self.waiting:
+                    self.waiting.remove(keeper)
             for name in released:
+                if name == keeper:
+                    continue
                 changes.append(RingChange(name, now, pred="-", succ="-", drop_partner="*",
                                           events=(PlanEvent("return", "operator", op.here, now),),
                                           task_id=rec.task_id))

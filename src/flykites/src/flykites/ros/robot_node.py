@@ -86,6 +86,7 @@ class AgentNode:
         self.lock = threading.RLock()
         self.pose: Optional[Pose] = None
         self.inbox: List = []
+        self.held: List = []     # packets of the current step, read in the next one
         self.neighbours: frozenset = frozenset()
         self.detections: List[TaskDetection] = []
         self.latest_map: Optional[np.ndarray] = None
@@ -209,7 +210,15 @@ class AgentNode:
         if pose is None:
             return None
         with self.lock:
-            inbox, self.inbox = self.inbox, []
+            # As in the embedded engine, a packet sent in the step that runs
+            # now is read in the next one (Engine delivers the previous
+            # step's packets): the radio may forward it before or after
+            # this node's step begins, and that race must not change the
+            # protocol.  A held packet is read next step whatever its stamp
+            # (a real robot's clock may disagree with the sender's).
+            fresh = [p for p in self.inbox if p.sent_s >= now - 1e-6]
+            inbox = self.held + [p for p in self.inbox if p.sent_s < now - 1e-6]
+            self.inbox, self.held = [], fresh
             detections, self.detections = self.detections, []
         scan = self.diff.patch(self.latest_map) if self.latest_map is not None else None
         return Observation(time_s=now, pose=pose, nav=self.nav_status(), scan=scan, inbox=inbox,
