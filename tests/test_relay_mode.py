@@ -45,6 +45,22 @@ def test_chain_anchors_are_linked_on_the_truth(runs):
                 assert model.linked(a, b), (ev.get("task_id"), a, b)
 
 
+def test_relay_planning_calls_are_timed(runs):
+    """Every assignment made was preceded by a timed topology and a timed assignment call."""
+    result = runs["flykites"]
+    events = result.trace.events
+    calls = [e for e in events if e.kind == "relay_planner_call"]
+    assigned = [e for e in events if e.kind == "task_assigned"]
+    assert assigned
+    for stage in ("topology", "assignment"):
+        ms = [e.get("wall_ms") for e in calls if e.get("stage") == stage]
+        assert len(ms) >= len(assigned) and all(v > 0 for v in ms)
+    m = result.metrics
+    assert m["relay_planner_calls"] == len(calls)
+    assert 0 < m["assignment_ms_p50"] <= m["assignment_ms_p95"] <= m["assignment_ms_max"]
+    assert 0 < m["topology_ms_p50"] <= m["topology_ms_p95"] <= m["topology_ms_max"]
+
+
 def test_ring_is_consistent_after_the_transitions(runs):
     """Robots back in spread mode agree pairwise on their ring neighbours."""
     agents = runs["flykites"].engine.agents

@@ -31,6 +31,7 @@ explores between meetings, so only the meeting place is sure to be visited).
 """
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -435,13 +436,17 @@ class TaskDesk:
         """III-B1 on the operator's map: the shortest path from p_k to the
         operator, anchors chosen greedily; None if p_k cannot be reached."""
         op = self.op
+        t0 = time.perf_counter()
         nav = op.knowledge.nav(op.now, force=fresh_map)
         field_ = nav.field(op.here)
         path = field_.path_to(rec.point) if field_ is not None else None
-        if path is None:
-            return None
-        linked, reach = self._linked_on_map()
-        return relay_topology(list(reversed(path)), linked, step_m=0.3, reach_m=reach)
+        topo = None
+        if path is not None:
+            linked, reach = self._linked_on_map()
+            topo = relay_topology(list(reversed(path)), linked, step_m=0.3, reach_m=reach)
+        op.log.add(op.now, "relay_planner_call", stage="topology", task_id=rec.task_id,
+                   wall_ms=(time.perf_counter() - t0) * 1e3)
+        return topo
 
     def _commit(self, rec: TaskRecord, roles: Dict[str, RelayAssignment], topo: RelayTopology,
                 op_target: Optional[Point]) -> None:
@@ -534,6 +539,7 @@ class TaskDesk:
         if not anchors:
             return {}
         op = self.op
+        t0 = time.perf_counter()
         nav = op.knowledge.nav(op.now)
         speed = op.config.robot_speed_mps
         cost = np.full((len(candidates), len(anchors)), np.inf)
@@ -548,6 +554,9 @@ class TaskDesk:
             robot_of_anchor, _ = bottleneck_assignment(cost)
         except InfeasibleAssignment:
             return None
+        finally:
+            op.log.add(op.now, "relay_planner_call", stage="assignment", task_id=rec.task_id,
+                       size=list(cost.shape), wall_ms=(time.perf_counter() - t0) * 1e3)
         roles = {}
         for a, i in enumerate(robot_of_anchor):
             name = candidates[int(i)]

@@ -40,6 +40,7 @@ SWEEP_ROBOTS = (4, 8, 16, 32)
 LARGE_ONLY_ROBOTS = (64, 100)
 TIMING_KEYS = ("sense_s", "radio_s", "agents_s", "move_s")
 FIGURES = ("wall_s", "sim_s", "rtf", "planner_calls", "planner_ms_p50", "planner_ms_p95", "planner_ms_max",
+           "topology_ms_p50", "topology_ms_p95", "assignment_ms_p50", "assignment_ms_p95",
            "operator_map_time_s", "exploration_time_s", "finish_time_s", "task_completion_pct", "peak_rss_mb")
 
 
@@ -277,13 +278,16 @@ def markdown_block(report: Dict[str, Any]) -> str:
     if report["missions"]:
         lines += ["Full missions (method flykites, seed 0):", "",
                   "| World | Robots | Wall [s] | Sim [s] | RTF | Planner p50/p95/max [ms] | "
+                  "Topology / assignment p50/p95 [ms] | "
                   "sense/radio/agents/move [s] | Peak RSS [MB] | Operator map [s] | Finish [s] | Tasks [%] |",
-                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for p in report["missions"]:
             t = p.get("timing_s") or {}
             lines.append(
                 f"| {p['world']} | {p['robots']} | {_f(p['wall_s'])} | {_f(p['sim_s'], '{:.0f}')} | {_f(p['rtf'])} | "
                 f"{_f(p.get('planner_ms_p50'))}/{_f(p.get('planner_ms_p95'))}/{_f(p.get('planner_ms_max'))} | "
+                f"{_f(p.get('topology_ms_p50'))}/{_f(p.get('topology_ms_p95'))} / "
+                f"{_f(p.get('assignment_ms_p50'))}/{_f(p.get('assignment_ms_p95'))} | "
                 f"{'/'.join(_f(t.get(k)) for k in TIMING_KEYS)} | {_f(p['peak_rss_mb'], '{:.0f}')} | "
                 f"{_f(p.get('operator_map_time_s'))} | {_f(p.get('finish_time_s'))} | "
                 f"{_f(p.get('task_completion_pct'), '{:.0f}')} |")

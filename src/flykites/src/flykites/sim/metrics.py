@@ -28,6 +28,9 @@ def compute_metrics(world, method: str, robots: int, seed: int, config, engine, 
     for ev in events:
         kinds[ev.kind] = kinds.get(ev.kind, 0) + 1
     planner_ms = [float(ev.get("wall_ms")) for ev in events if ev.kind == "planner_call"]
+    relay_ms = {stage: [float(ev.get("wall_ms")) for ev in events
+                        if ev.kind == "relay_planner_call" and ev.get("stage") == stage]
+                for stage in ("topology", "assignment")}
     operator = engine.agents.get(OPERATOR)
     op_map = operator.known_map() if operator is not None else None
     tasks = task_entries(monitor, events)
@@ -58,6 +61,10 @@ def compute_metrics(world, method: str, robots: int, seed: int, config, engine, 
         "planner_ms_p50": _percentile(planner_ms, 50),
         "planner_ms_p95": _percentile(planner_ms, 95),
         "planner_ms_max": max(planner_ms) if planner_ms else None,
+        **{f"{stage}_ms_{name}": value for stage, ms in relay_ms.items()
+           for name, value in (("p50", _percentile(ms, 50)), ("p95", _percentile(ms, 95)),
+                               ("max", max(ms) if ms else None))},
+        "relay_planner_calls": sum(len(ms) for ms in relay_ms.values()),
         "sim_s": round(sim_s, 2),
         "wall_s": round(wall_s, 3),
         "rtf": round(sim_s / wall_s, 1) if wall_s > 0 else None,
