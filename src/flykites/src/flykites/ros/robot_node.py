@@ -130,9 +130,12 @@ class AgentNode:
             self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         else:
             self.tf_buffer = None
-        # Subscribed last: the simulator starts the clock once every agent listens here.
-        self.subs.append(rospy.Subscriber(ns + "/odom", Odometry, self._on_odom, queue_size=1))
+        # The step timer exists before the odometry subscription, which the
+        # simulator waits for before it starts the clock: every agent then
+        # ticks at the first step, not one step late when its timer came
+        # after the clock moved.
         self.timer = rospy.Timer(rospy.Duration(config.dt_s), self._on_timer)
+        self.subs.append(rospy.Subscriber(ns + "/odom", Odometry, self._on_odom, queue_size=1))
 
     # -- inputs -------------------------------------------------------------------------
     def _on_odom(self, msg) -> None:
