@@ -296,11 +296,12 @@ def markdown_block(report: Dict[str, Any]) -> str:
         lines += [f"Scaling sweep (flykites, seed 0, stopped at {report['sweep_time_limit_s']:.0f} s simulated "
                   "or at mission end; figures are medians of up to "
                   f"{report['repeats']} runs for short points):", "",
-                  "| Map | Area [m²] | Robots | Wall [s] | Sim [s] | RTF | Operator map [s] | Tasks [%] | Peak RSS [MB] |",
-                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  "| Map | Area [m²] | Robots | Wall [s] | CPU [s] | Sim [s] | RTF | Operator map [s] | Tasks [%] | "
+                  "Peak RSS [MB] |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for p in report["sweep"]:
             lines.append(f"| {p['map']} | {_f(p.get('reachable_area_m2'), '{:.0f}')} | {p['robots']} | "
-                         f"{_f(p['wall_s'])} | {_f(p['sim_s'], '{:.0f}')} | {_f(p['rtf'])} | "
+                         f"{_f(p['wall_s'])} | {_f(p.get('cpu_s'))} | {_f(p['sim_s'], '{:.0f}')} | {_f(p['rtf'])} | "
                          f"{_f(p.get('operator_map_time_s'))} | {_f(p.get('task_completion_pct'), '{:.0f}')} | "
                          f"{_f(p['peak_rss_mb'], '{:.0f}')} |")
         fits = report["fits"]
