@@ -82,8 +82,8 @@ def embedded_run(png: Path, tasks_path: str = "") -> dict:
 
 
 def test_small_launch_explores_and_matches_the_embedded_simulator(ros_launcher, clean_params, tmp_path):
-    """About one launch in ten starts with an agent whose first timer tick
-    missed the first step, and drifts (148.5 s seen): a second launch is
+    """About one launch in ten drifts from the others (131.5 and 148.5 s seen
+    against 115.0-116.5 s; the cause is not found yet): a second launch is
     allowed; both must explore fully, one must be within the tolerance."""
     png = rooms_png(tmp_path)
     embedded = embedded_run(png)
