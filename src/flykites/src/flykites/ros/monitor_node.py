@@ -19,8 +19,9 @@ once the mission is done), ``~time_limit_s`` (sim; also ends it),
 ``~world_name``, ``~seed``, ``~tasks`` (task file: the monitor then checks
 Def. 2 from ``/<agent>/ground_truth`` every ``dt_s`` of mission time with the
 radio's link model ``~link_model`` and ``~range_m``, writes Table I's task
-columns, and the mission is done only when every task is finished).  Publishes ``/flykites/monitor/status``
-(flykites_msgs/MissionStatus) every second of mission time.
+columns, and the mission is done only when every task is finished).
+Publishes ``/flykites/monitor/status`` (flykites_msgs/MissionStatus) every
+second of mission time.
 """
 
 import json
@@ -56,7 +57,7 @@ class MissionMonitor:
             from the true poses (:meth:`poses`) exactly as the embedded
             simulator does, and the mission is done only when every task is
             accomplished or reported unservable.
-        link_model: ``linked(a_xy, b_xy) -> bool`` of the radio (needed with ``tasks``).
+        link_model: the radio's :class:`flykites.comm.LinkModel` (needed with ``tasks``).
     """
 
     def __init__(self, truth: Grid, start: Point, radius_m: float, coverage_goal: float = 0.99,
@@ -64,9 +65,7 @@ class MissionMonitor:
         if tasks and link_model is None:
             raise ValueError("checking tasks needs the radio's link model")
         self.truth = truth
-        self.task_specs = list(tasks)
-        self.task_monitor = TaskMonitor(self.task_specs, link_model, None) if self.task_specs else None
-        self.link_model = link_model
+        self.task_monitor = TaskMonitor(list(tasks), link_model, None) if tasks else None
         self.reachable = reachable_mask(truth, start, radius_m)
         self.goal = coverage_goal
         self.union = np.full(truth.shape, -1, dtype=np.int8)
@@ -113,9 +112,7 @@ class MissionMonitor:
         self._tick(t)
         if self.task_monitor is None:
             return
-        names = sorted(positions)
-        links = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]
-                 if self.link_model.linked(positions[a], positions[b])]
+        links = self.task_monitor.link_model.linked_pairs(positions)   # as the engine's radio does
         owners = {tid: robot for tid, (robot, _seen) in self.detections.items()}
         seen = {tid: seen_s for tid, (_robot, seen_s) in self.detections.items()}
         self.task_monitor.observe(t, positions, owners, links, seen)
