@@ -190,6 +190,11 @@ class TaskDesk:
                 # waiting PING_TIMEOUT_S longer makes sure T_k fully elapsed there.
                 self._finish(rec, "done")
 
+    def _last_heard(self, name: str) -> float:
+        """Newest mission time [s] the operator has news of robot ``name``: its state or its return."""
+        st = self.op.states.get(name)
+        return max(st.stamp_s if st is not None else 0.0, self.op.returns.get(name, 0.0))
+
     def lost_robots(self) -> List[str]:
         """Robots nobody has heard of for 4 T_h: presumed lost (dead or stuck
         for good); they get no role, and a task that needs one is re-planned."""
@@ -197,8 +202,7 @@ class TaskDesk:
         horizon = 4.0 * op.config.return_latency_s
         lost = []
         for name in op.setup.robots:
-            st = op.states.get(name)
-            heard = max(st.stamp_s if st is not None else 0.0, op.returns.get(name, 0.0))
+            heard = self._last_heard(name)
             task = self.tasks.get(self.busy[name]) if name in self.busy else None
             if task is not None and task.roles:
                 # A new chain starts a new wait: count from its assignment.
@@ -252,8 +256,7 @@ class TaskDesk:
         op = self.op
         for name, dropped_s in sorted(self.dropped.items()):
             st = op.states.get(name)
-            heard = max(st.stamp_s if st is not None else 0.0, op.returns.get(name, 0.0))
-            if heard <= dropped_s or name in self.ring or name in self.busy or name in self.waiting:
+            if self._last_heard(name) <= dropped_s or name in self.ring or name in self.busy or name in self.waiting:
                 continue
             if st is None or st.mode not in ("spread", "messenger"):
                 continue      # a robot in a role or on its way home is re-inserted by the transitions
