@@ -219,6 +219,34 @@ def test_link_flicker(rooms_world):
     assert sum(baseline) == 0
 
 
+def test_flaky_chains_get_short_links_and_the_tasks_are_served(rooms_world):
+    """Links beyond 0.8 x range drop out 30 % of the steps: a chain planned
+    at 95 % of the range never holds T_k, the re-planned one (70 %) does."""
+    from flykites.agents.task_desk import TIGHT_LINK_MARGIN
+    from tests.test_relay_mode import TASKS
+    trail: Positions = []
+
+    def record(engine) -> None:
+        trail.append((engine.time_s, {n: b.xy for n, b in engine.bodies.items()}))
+
+    result = run_mission(rooms_world, method="flykites", robots=ROBOTS, seed=0, tasks=TASKS, time_limit_s=1500,
+                         faults=FaultSchedule([LinkFlicker(0.3)]), on_step=record)
+    m = result.metrics
+    assert m["task_completion_pct"] == 100.0
+    reach = TIGHT_LINK_MARGIN * result.engine.config.link_range_m
+    tightened = {e.get("task_id"): e for e in result.trace.events if e.kind == "task_chain_tightened"}
+    assert set(tightened) == {t.id for t in TASKS}
+    for task in m["tasks"]:
+        anchors = [tuple(a) for a in tightened[task["id"]].get("anchors")]
+        assert all(math.dist(a, b) <= reach + 1e-6 for a, b in zip(anchors, anchors[1:]))
+        # When the task was completed the chain (task robot, relays and the
+        # operator, who walked to its new place) stood on those anchors.
+        pos = next(p for t, p in trail if t >= task["completed_s"])
+        assert len(task["chain"]) == len(anchors)
+        for name, anchor in zip(task["chain"], anchors):
+            assert math.dist(pos[name], anchor) <= 0.3, (task["id"], name)
+
+
 def _point_ahead(xy, path, d: float):
     """The point ``d`` metres along the polyline xy -> path, or None if shorter."""
     pts = [xy] + list(path)

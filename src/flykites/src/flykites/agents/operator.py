@@ -77,7 +77,7 @@ class FlyKitesOperator:
                 self._absorb(packet.src, body)
                 updated.append(packet.src)
             elif isinstance(body, ChainPing):
-                self.desk.on_ping(body.task_id)
+                self.desk.on_ping(body.task_id, body.origin_s)
         self.contacts_now = set(updated)
         if self.serves_tasks:
             self.desk.tick()
@@ -136,6 +136,7 @@ class FlyKitesOperator:
                     self.desk.ring.remove(src)
             if src not in self.desk.busy:
                 self.desk.insert_waiting(src)
+            self.desk.tighten_chains(src)
             self.desk.try_assign(src)
         busy = any(r.status in ("assigned", "active") for r in self.desk.tasks.values())
         if self.move_enabled and self.desk.options.operator_moves and not busy and self._pending_walk is None \

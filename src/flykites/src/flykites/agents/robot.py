@@ -56,6 +56,7 @@ class Handshake:
     agreement: Optional[MeetingAgreement] = None
     acked: bool = False
     last_sent_s: float = -math.inf
+    settled: bool = False      # planner role checked against the partner's ring view
 
 
 def newer_task(a: Optional[TaskNews], b: TaskNews) -> TaskNews:
@@ -258,7 +259,9 @@ class FlyKitesRobot:
         elif isinstance(body, ChainPing):
             self._forward_ping(src, body, actions)
         elif isinstance(body, ChainNotice):
-            if self.role is not None and body.task_id == self.role.task_id:
+            if self.role is not None and body.task_id == self.role.task_id and body.status == "replan":
+                self._replanned(body)
+            elif self.role is not None and body.task_id == self.role.task_id:
                 self._release(body)
             elif body.task_id in self.finished_tasks:
                 # A later copy of the notice may carry a new role for us.
@@ -326,6 +329,23 @@ class FlyKitesRobot:
             return self.name < partner
         return partner == self.succ
 
+    def _settle_planner(self, partner: str, mine: bool) -> bool:
+        """Who plans, once the partner's data (with its ring view) is here.
+
+        The predecessor plans (``_is_planner``).  Ring changes that reached
+        the two robots differently can make both think the other plans (every
+        handshake then times out: a deadlock seen under faults) or both think
+        they plan (two different next meetings).  Each side sees both views
+        now, so both apply the same rule: if exactly one believes it plans,
+        it does; otherwise the smaller name plans."""
+        st = self.states.get(partner)
+        if st is None or st.stamp_s < (self.handshake.started_s if self.handshake else -math.inf) - 1.0:
+            return mine
+        theirs = (partner < self.name) if st.pred == st.succ else (st.succ == self.name)
+        if mine != theirs:
+            return mine
+        return self.name < partner
+
     def _start_handshake(self, ev: PlanEvent, actions: List) -> None:
         self.handshake = Handshake(ev, ev.partner, self._is_planner(ev.partner), self.now)
         actions.append(Stop())
@@ -388,6 +408,9 @@ class FlyKitesRobot:
             if partner in obs.neighbours and self.now - hs.last_sent_s >= 1.0:
                 self._send_data(partner, actions, meeting_with=partner)
                 hs.last_sent_s = self.now
+        if hs.got_data and not hs.settled:
+            hs.planner = self._settle_planner(partner, hs.planner)
+            hs.settled = True
         if not hs.got_data:
             pass
         elif hs.planner and hs.agreement is None:
@@ -613,6 +636,22 @@ class FlyKitesRobot:
             for ra in notice.relays:
                 if ra.robot == self.name:
                     self._take_role(ra)
+
+    def _replanned(self, notice: ChainNotice) -> None:
+        """The operator re-planned our chain (shorter links): take the new
+        anchor and pass the notice on toward the task robot."""
+        for ra in notice.relays:
+            key = (ra.task_id, ra.robot)
+            if key not in self.relays or ra.stamp_s > self.relays[key].stamp_s:
+                self.relays[key] = ra
+        mine = next((ra for ra in notice.relays if ra.robot == self.name), None)
+        if mine is None or mine.stamp_s <= self.role.stamp_s:
+            return
+        self._take_role(mine)
+        if mine.index >= 1:
+            self.forward_notice = notice
+            self.forward_to = mine.chain[mine.index - 1]
+            self.forward_until = self.now + 3.0
 
     def _up_neighbour(self, role: RelayAssignment) -> str:
         return role.chain[role.index + 1] if role.index + 1 < len(role.chain) else OPERATOR

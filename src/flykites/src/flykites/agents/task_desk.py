@@ -48,6 +48,7 @@ Point = Tuple[float, float]
 
 PING_TIMEOUT_S = 1.6      # a gap in the chain's heartbeat longer than this is a break
 LINK_MARGIN = 0.95        # anchors are placed within 95 % of the link range
+TIGHT_LINK_MARGIN = 0.7   # ... and within 70 % once the chain has dropped pings (flaky links)
 
 
 @dataclass
@@ -71,6 +72,11 @@ class TaskRecord:
     notice: Optional[ChainNotice] = None
     notice_until: float = -math.inf
     op_target: Optional[Point] = None
+    link_margin: float = LINK_MARGIN
+    last_origin: float = -math.inf     # origin time of the newest ping (the task robot's clock)
+    ping_gaps: int = 0                 # pings lost while the chain stood
+    tighten: bool = False              # re-plan the chain with shorter links at the next chance
+    tighten_retry_s: float = -math.inf
 
     def news(self, now: float) -> TaskNews:
         return TaskNews(self.task_id, self.point, self.robot, self.priority, self.status,
@@ -161,7 +167,15 @@ class TaskDesk:
         if news.task_id in self.rejected:
             self.reject_task(news.task_id, self.rejected[news.task_id])
 
-    def on_ping(self, task_id: int) -> None:
+    def on_ping(self, task_id: int, origin_s: Optional[float] = None) -> None:
+        """A heartbeat of task ``task_id`` that left the task robot at ``origin_s``.
+
+        The task robot pings every step and each relay forwards at once, so
+        every step every link carries one ping: a hole in the origin times
+        is a step in which some link of the chain was down.  Until the chain
+        has been re-planned with short links such a hole restarts T_k (the
+        chain broke, Def. 2) and asks for that re-plan; afterwards a single
+        lost packet is tolerated up to PING_TIMEOUT_S, as on any radio."""
         rec = self.tasks.get(task_id)
         if rec is None or rec.status not in ("assigned", "active"):
             return
@@ -170,7 +184,19 @@ class TaskDesk:
             rec.ping_since = now
             rec.status = "active"
             self.op.log.add(now, "task_chain_up", task_id=task_id)
+        elif origin_s is not None and origin_s - rec.last_origin > 1.5 * self.op.config.dt_s:
+            rec.ping_gaps += 1
+            if rec.link_margin > TIGHT_LINK_MARGIN:
+                rec.ping_since = now
+                self._ask_tighten(rec)
         rec.last_ping = now
+        if origin_s is not None:
+            rec.last_origin = max(rec.last_origin, origin_s)
+
+    def _ask_tighten(self, rec: TaskRecord) -> None:
+        if not rec.tighten and rec.link_margin > TIGHT_LINK_MARGIN:
+            rec.tighten = True
+            self.op.log.add(self.op.now, "task_chain_flaky", task_id=rec.task_id, gaps=rec.ping_gaps)
 
     # -- every step ----------------------------------------------------------------------
     def tick(self) -> None:
@@ -183,12 +209,15 @@ class TaskDesk:
             if rec.status == "active" and now - rec.last_ping > PING_TIMEOUT_S:
                 rec.ping_since = None
                 rec.status = "assigned"
+                rec.ping_gaps += 1
                 self.op.log.add(now, "task_chain_break", task_id=rec.task_id)
+                self._ask_tighten(rec)
             if rec.status == "active" and rec.ping_since is not None and \
                     now - rec.ping_since >= rec.duration_s + PING_TIMEOUT_S:
                 # The last ping left the task robot at most one hop-delay ago:
                 # waiting PING_TIMEOUT_S longer makes sure T_k fully elapsed there.
                 self._finish(rec, "done")
+        self.tighten_chains()
 
     def _last_heard(self, name: str) -> float:
         """Newest mission time [s] the operator has news of robot ``name``: its state or its return."""
@@ -280,6 +309,9 @@ class TaskDesk:
         roles = self.active_roles()
         for rec in self.tasks.values():
             if rec.notice is not None and self.op.now <= rec.notice_until and rec.chain:
+                if rec.notice.status == "replan":
+                    out.append((rec.chain[-1], rec.notice))
+                    continue
                 mine = tuple(r for r in roles if r.robot in rec.chain and r.task_id != rec.task_id)
                 notice = rec.notice
                 if mine != notice.relays:
@@ -362,6 +394,77 @@ class TaskDesk:
             if self._assign(rec, messenger):
                 return
 
+    def tighten_chains(self, messenger: Optional[str] = None) -> None:
+        """Re-plan, once, a standing chain that dropped pings, with links of
+        at most TIGHT_LINK_MARGIN of the range (links near the range limit
+        are the ones that flicker).
+
+        The project's addition to III-B: the same robots serve, on anchors of
+        the new topology, and the operator walks along it (III-B3 (I)) so
+        that they suffice.  A walk to a place out of link of the current one
+        waits, like every walk of the operator, for a ``messenger`` on the
+        ring, which takes the new place to the fleet (unless the ring is
+        empty); a shorter one is made at once (a robot coming home still
+        finds the operator).  No chain may
+        stand besides this one (walking away would break it).  The new roles
+        travel down the chain in a "replan" notice."""
+        # Free to walk: a ring messenger takes the new place along, or there
+        # is no ring left whose robots would look for the operator.
+        on_ring = (messenger is not None and messenger in self.ring) or not self.ring
+        now = self.op.now
+        for rec in self._by_priority():
+            if not rec.tighten or rec.status not in ("assigned", "active"):
+                continue
+            if not on_ring and now < rec.tighten_retry_s:
+                continue
+            if any(r is not rec and r.status in ("assigned", "active") for r in self.tasks.values()):
+                continue
+            topo = self._topology(rec, fresh_map=True, margin=TIGHT_LINK_MARGIN)
+            relays = list(rec.chain[1:])
+            if topo is None:
+                rec.tighten = False
+                continue
+            if topo.n_relays <= len(relays):
+                m = topo.n_relays + 1
+            elif self.options.operator_moves:
+                m = operator_advance(topo, len(relays))
+            else:
+                rec.tighten = False          # op-sta: the operator may not walk
+                continue
+            walk = m < topo.n_relays + 1
+            if walk:
+                topo = topology_with_operator_at(topo, m)
+                linked, _ = self._linked_on_map()
+                if not on_ring and not linked(self.op.here, topo.operator):
+                    rec.tighten_retry_s = now + 10.0
+                    continue
+            rec.tighten = False
+            rec.link_margin = TIGHT_LINK_MARGIN
+            self._replan_roles(rec, topo, walk)
+
+    def _replan_roles(self, rec: TaskRecord, topo: RelayTopology, walk: bool) -> None:
+        """New anchors for the robots of ``rec``'s chain, in chain order from
+        the task outward; relays beyond the new L_k stand at the last anchor
+        (or at the operator's new place), where they are harmless."""
+        op = self.op
+        now = op.now
+        ends = list(topo.anchors) or [topo.operator]
+        roles = {rec.robot: RelayAssignment(rec.task_id, rec.robot, rec.point, 0, rec.chain, now)}
+        for i, name in enumerate(rec.chain[1:], start=1):
+            roles[name] = RelayAssignment(rec.task_id, name, ends[min(i, len(ends)) - 1], i, rec.chain, now)
+        rec.roles = roles
+        rec.anchors = list(topo.anchors)
+        rec.status = "assigned"
+        rec.ping_since = None
+        rec.notice = ChainNotice(rec.task_id, "replan", now, (), tuple(roles[n] for n in rec.chain))
+        rec.notice_until = now + 5.0
+        if walk:
+            rec.op_target = topo.operator
+            op.set_target(topo.operator)
+        op.log.add(now, "task_chain_tightened", task_id=rec.task_id, relays=topo.n_relays,
+                   anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
+                   operator_moves=walk)
+
     def _explored(self) -> bool:
         op = self.op
         nav = op.knowledge.nav(op.now, force=True)
@@ -372,11 +475,11 @@ class TaskDesk:
         pts = np.array([f.goal for f in frontiers], dtype=float).reshape(-1, 2)
         return not np.isfinite(field_.distances_to(pts)).any() if len(pts) else True
 
-    def _linked_on_map(self):
+    def _linked_on_map(self, margin: float = LINK_MARGIN):
         op = self.op
         blocking = op.knowledge.data != 0
         res, origin = op.setup.resolution, op.setup.origin
-        reach = op.config.link_range_m * LINK_MARGIN
+        reach = op.config.link_range_m * margin
 
         def cell(p: Point) -> Tuple[int, int]:
             return (int(math.floor((p[1] - origin[1]) / res)), int(math.floor((p[0] - origin[0]) / res)))
@@ -435,9 +538,11 @@ class TaskDesk:
         self._commit(rec, roles, topo, op_target)
         return True
 
-    def _topology(self, rec: TaskRecord, fresh_map: bool) -> Optional[RelayTopology]:
+    def _topology(self, rec: TaskRecord, fresh_map: bool,
+                  margin: Optional[float] = None) -> Optional[RelayTopology]:
         """III-B1 on the operator's map: the shortest path from p_k to the
-        operator, anchors chosen greedily; None if p_k cannot be reached."""
+        operator, anchors chosen greedily within ``margin`` (default
+        ``rec.link_margin``) of the link range; None if p_k cannot be reached."""
         op = self.op
         t0 = time.perf_counter()
         nav = op.knowledge.nav(op.now, force=fresh_map)
@@ -445,7 +550,7 @@ class TaskDesk:
         path = field_.path_to(rec.point) if field_ is not None else None
         topo = None
         if path is not None:
-            linked, reach = self._linked_on_map()
+            linked, reach = self._linked_on_map(rec.link_margin if margin is None else margin)
             topo = relay_topology(list(reversed(path)), linked, step_m=0.3, reach_m=reach)
         op.log.add(op.now, "relay_planner_call", stage="topology", task_id=rec.task_id,
                    wall_ms=(time.perf_counter() - t0) * 1e3)

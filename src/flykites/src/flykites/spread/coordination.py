@@ -160,5 +160,12 @@ def _solve(nav: NavGraph, frontiers: Sequence[Frontier], chosen: List[int], here
             if k < len(plan.arrival_i):
                 return_event = PlanEvent("return", "operator", return_event.point,
                                          max(float(plan.arrival_i[k]), now_s))
-    return MeetingDecision(meet_point=points[plan.meet_node], meet_time_s=float(plan.meet_time_s),
+    meet_time = float(plan.meet_time_s)
+    if not math.isfinite(meet_time):
+        # Infeasible and some confirmed event cannot be reached on the merged
+        # map (the planner then gives an infinite time): a meeting nobody can
+        # keep would tie the pair forever, so they meet at the latest
+        # admissible time instead (the unreachable event is missed and retried).
+        meet_time = problem.deadline_s
+    return MeetingDecision(meet_point=points[plan.meet_node], meet_time_s=meet_time,
                            goals_i=goals_i, goals_j=goals_j, return_event=return_event, plans=plans)

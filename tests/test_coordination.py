@@ -1,0 +1,36 @@
+"""The robot-side adapter of the meeting planner (flykites.spread.coordination)."""
+
+import math
+
+import numpy as np
+
+from flykites.agents.packets import PlanEvent
+from flykites.config import Config
+from flykites.frontier import Frontier
+from flykites.nav import NavGraph
+from flykites.spread.coordination import next_meeting
+
+RES = 0.1
+
+
+def two_rooms() -> NavGraph:
+    """Two 4 m x 4 m rooms, known free, with a solid wall between them (no door)."""
+    m = np.zeros((40, 90), dtype=np.int8)
+    m[:, 40:50] = 100
+    return NavGraph(m, RES, (0.0, 0.0), radius_m=0.15)
+
+
+def test_a_confirmed_event_nobody_can_reach_gives_a_finite_meeting_time():
+    """An infeasible plan with an unreachable event once made the pair meet
+    at t = inf, which froze both robots for the rest of the mission."""
+    nav = two_rooms()
+    here = (1.0, 1.0)
+    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(3.0, 3.0), goal=(3.0, 3.0),
+                        size=10, gain=40.0)
+    behind_the_wall = PlanEvent("meet", "robot_9", (7.0, 2.0), 20.0)   # in the other room
+    config = Config()
+    decision = next_meeting(nav, [frontier], here, 10.0, [behind_the_wall], [], {"robot_1": 10.0}, {},
+                            here, config, allow_return=False)
+    assert math.isfinite(decision.meet_time_s)
+    assert 10.0 < decision.meet_time_s <= 10.0 + config.return_latency_s + config.min_meeting_gap_s
+    assert not decision.plans[-1].feasible

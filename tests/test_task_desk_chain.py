@@ -1,0 +1,83 @@
+"""The operator's view of a standing chain: holes in its heartbeat, and the
+re-plan with short links that a flaky chain gets."""
+
+import math
+
+from flykites.agents.interface import MissionSetup
+from flykites.agents.operator import FlyKitesOperator
+from flykites.agents.packets import RelayAssignment, TaskNews
+from flykites.agents.task_desk import TIGHT_LINK_MARGIN, TaskRecord
+from flykites.config import Config
+
+ROBOTS = ("robot_1", "robot_2", "robot_3")
+
+
+def standing_chain() -> "tuple[FlyKitesOperator, TaskRecord]":
+    setup = MissionSetup(grid_shape=(50, 120), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS,
+                         start=(1.0, 1.0))
+    op = FlyKitesOperator(setup, Config(), script={7: (1.0, 30.0)})
+    op.now = 100.0
+    op.desk.on_news(TaskNews(7, (9.0, 1.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    rec = op.desk.tasks[7]
+    chain = ("robot_2", "robot_3")
+    # 8 m from the operator: one relay at 95 % of the 5 m range suffices.
+    rec.roles = {"robot_2": RelayAssignment(7, "robot_2", (9.0, 1.0), 0, chain, 90.0),
+                 "robot_3": RelayAssignment(7, "robot_3", (4.3, 1.0), 1, chain, 90.0)}
+    rec.chain = chain
+    rec.status = "assigned"
+    rec.confirmed_s = 95.0
+    return op, rec
+
+
+def ping_steps(op: FlyKitesOperator, origins) -> None:
+    """The operator receives one ping per step, sent two hops earlier at each origin."""
+    dt = op.config.dt_s
+    for origin in origins:
+        op.now = origin + 2 * dt
+        op.desk.on_ping(7, origin)
+
+
+def test_a_hole_in_the_heartbeat_restarts_the_count_and_asks_for_short_links():
+    op, rec = standing_chain()
+    dt = op.config.dt_s
+    ping_steps(op, [100.0 + k * dt for k in range(20)])
+    assert rec.status == "active" and rec.ping_since == 101.0 and not rec.tighten
+    ping_steps(op, [111.0 + k * dt for k in range(4)])    # origin 110.0 was lost on some link
+    assert rec.ping_gaps == 1 and rec.tighten
+    assert rec.ping_since == 112.0                      # T_k counts again from the first ping after the hole
+    assert any(e.kind == "task_chain_flaky" for e in op.log.drain())
+
+
+def test_after_the_re_plan_a_lost_packet_is_tolerated():
+    op, rec = standing_chain()
+    rec.link_margin = TIGHT_LINK_MARGIN
+    dt = op.config.dt_s
+    ping_steps(op, [100.0 + k * dt for k in range(20)] + [111.0 + k * dt for k in range(4)])
+    assert rec.ping_gaps == 1 and not rec.tighten
+    assert rec.ping_since == 101.0                      # a single lost ping does not restart T_k
+
+
+def test_a_silent_chain_breaks_and_is_re_planned_on_the_spot_when_the_walk_is_short():
+    op, rec = standing_chain()
+    dt = op.config.dt_s
+    ping_steps(op, [100.0 + k * dt for k in range(4)])
+    op.now += 2.0                                       # no ping for 2 s > PING_TIMEOUT_S
+    op.knowledge.data[:, :] = 0                         # all known free: every short link has line of sight
+    op.desk.tick()
+    assert rec.ping_since is None and rec.status == "assigned"
+    events = [e for e in op.log.drain() if e.kind == "task_chain_tightened"]
+    assert len(events) == 1 and rec.link_margin == TIGHT_LINK_MARGIN and not rec.tighten
+    anchors = [tuple(a) for a in events[0].get("anchors")]
+    for a, b in zip(anchors, anchors[1:]):
+        assert math.dist(a, b) <= TIGHT_LINK_MARGIN * op.config.link_range_m + 1e-9
+    # The same robots serve, on new anchors, stamped now, sent down the chain.
+    assert rec.chain == ("robot_2", "robot_3")
+    assert rec.roles["robot_3"].stamp_s == op.now and rec.roles["robot_3"].anchor == anchors[1]
+    # Links of 3.5 m need two relays for 8 m: the operator walks one link
+    # toward the task (still in link of where it stood), so one relay suffices.
+    assert len(anchors) == 3 and events[0].get("operator_moves")
+    assert math.dist(op.target, (1.0, 1.0)) <= op.config.link_range_m and op.target[0] > 1.0
+    assert op.target == anchors[-1]
+    notices = op.desk.pending_notices()
+    assert notices and notices[0][0] == "robot_3" and notices[0][1].status == "replan"
+    assert {ra.robot for ra in notices[0][1].relays} == {"robot_2", "robot_3"}
