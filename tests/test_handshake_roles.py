@@ -1,0 +1,49 @@
+"""Who plans a meeting when two ring neighbours' views of the ring disagree."""
+
+import itertools
+
+from flykites.agents.interface import MissionSetup
+from flykites.agents.packets import RobotState
+from flykites.agents.robot import FlyKitesRobot
+from flykites.config import Config
+
+ROBOTS = tuple(f"robot_{i}" for i in range(1, 9))
+
+
+def robot(name: str, pred: str, succ: str) -> FlyKitesRobot:
+    setup = MissionSetup(grid_shape=(20, 20), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS, start=(1.0, 1.0))
+    r = FlyKitesRobot(name, setup, Config())
+    r.pred, r.succ = pred, succ
+    return r
+
+
+def settled(a: FlyKitesRobot, b: FlyKitesRobot) -> "tuple[bool, bool]":
+    """Both sides' planner role once each holds the other's state (as after the data exchange)."""
+    a.states[b.name] = RobotState(b.name, (1.0, 1.0), 0.0, "spread", (), b.pred, b.succ)
+    b.states[a.name] = RobotState(a.name, (1.0, 1.0), 0.0, "spread", (), a.pred, a.succ)
+    return (a._settle_planner(b.name, a._is_planner(b.name)),
+            b._settle_planner(a.name, b._is_planner(a.name)))
+
+
+def test_consistent_ring_views_keep_the_predecessor_as_planner():
+    a, b = robot("robot_6", "robot_5", "robot_1"), robot("robot_1", "robot_6", "robot_2")
+    assert settled(a, b) == (True, False)
+
+
+def test_both_waiting_for_the_other_settles_on_one_planner():
+    """The soak's deadlock: robot_1 thinks robot_6 is its predecessor (so
+    robot_6 plans), robot_6 thinks the ring is just the two of them (so the
+    smaller name, robot_1, plans).  Neither planned; every handshake timed out."""
+    a, b = robot("robot_1", "robot_6", "robot_7"), robot("robot_6", "robot_1", "robot_1")
+    assert not a._is_planner("robot_6") and not b._is_planner("robot_1")
+    assert settled(a, b) == (True, False)
+
+
+def test_every_pair_of_views_gives_exactly_one_planner():
+    names = ("robot_2", "robot_5")
+    others = ("robot_3", "robot_8", "")
+    for (pa, sa), (pb, sb) in itertools.product(itertools.product(others + ("robot_5",), repeat=2),
+                                                itertools.product(others + ("robot_2",), repeat=2)):
+        a, b = robot(names[0], pa, sa), robot(names[1], pb, sb)
+        roles = settled(a, b)
+        assert roles[0] != roles[1], (pa, sa, pb, sb, roles)
