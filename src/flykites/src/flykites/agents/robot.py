@@ -94,6 +94,7 @@ class FlyKitesRobot:
         self.tasks: Dict[int, TaskNews] = {}
         self.relays: Dict[Tuple[int, str], RelayAssignment] = {}
         self.operator = OperatorState(setup.start, setup.start, 0.0)
+        self.operator_heard = self.operator      # the newest real news of the operator (not a search guess)
         self.mode = "spread"
         self.handshake: Optional[Handshake] = None
         self.last_contact: Dict[str, float] = {}
@@ -103,6 +104,8 @@ class FlyKitesRobot:
         self.prev_neighbours: frozenset = frozenset()
         self.together: Dict[str, bool] = {}   # still in range since our last meeting (not yet parted, IV)
         self.misses: Dict[str, int] = {}
+        self.searched: List[Point] = []     # places the operator was looked for in vain
+        self.missed_at: List[Point] = []    # places where a return found no operator
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
         self.here: Point = setup.start
@@ -212,7 +215,7 @@ class FlyKitesRobot:
         for news in data.tasks:
             self.tasks[news.task_id] = newer_task(self.tasks.get(news.task_id), news)
         if data.operator is not None and data.operator.stamp_s > self.operator.stamp_s:
-            self.operator = data.operator
+            self.operator = self.operator_heard = data.operator
         for ra in data.relays:
             key = (ra.task_id, ra.robot)
             if key not in self.relays or ra.stamp_s > self.relays[key].stamp_s:
@@ -226,6 +229,8 @@ class FlyKitesRobot:
                 if rc.robot == self.name:
                     self._apply_ring_change(rc)
         for news in data.tasks:
+            if news.status == "confirmed" and news.stamp_s > self.finished_tasks.get(news.task_id, math.inf):
+                del self.finished_tasks[news.task_id]     # given up too early, opened again
             if news.status in ("done", "rejected", "unservable") and news.task_id not in self.finished_tasks:
                 self.finished_tasks[news.task_id] = news.stamp_s
                 if self.role is not None and self.role.task_id == news.task_id:
@@ -283,6 +288,8 @@ class FlyKitesRobot:
 
     def _returned(self, actions: List) -> None:
         """We are in contact with the operator: our data reached it."""
+        self.searched = []
+        self.missed_at = []
         first = self.now - self.returns.get(self.name, -math.inf) > 5.0
         self.returns[self.name] = self.now
         self.planned_returns.pop(self.name, None)
@@ -383,6 +390,42 @@ class FlyKitesRobot:
                 self.log.add(self.now, "return_missed", point=self.here)
                 if self.mode == "messenger":
                     self.mode = "spread"
+                self._search_operator()
+
+    def _search_operator(self) -> None:
+        """The operator was not where we last heard it is (it walked while
+        no news of it reached us; not in the paper).  The first time at a
+        place the robot waits there as before; the second time it looks for
+        the operator where the
+        fleet was last heard of: the end of the newest relay chain we know
+        (the operator stands next to its last relay), else the newest robot
+        position, skipping places already searched.  The guess keeps the old
+        stamp, so any real news of the operator replaces it."""
+        far = self.config.link_range_m
+        place = self._operator_point()
+        if not any(distance(place, q) <= far for q in self.missed_at):
+            self.missed_at.append(place)
+            return        # the first miss here: the operator may come back (it follows the fleet)
+        self.searched.append(place)
+
+        def fresh(p: Point) -> bool:
+            return all(distance(p, q) > far for q in self.searched)
+        ends = [(ra.stamp_s, ra.anchor) for ra in self.relays.values()
+                if ra.index >= 1 and ra.index == len(ra.chain) - 1 and ra.task_id not in self.finished_tasks]
+        seen = [(st.stamp_s, st.point) for st in self.states.values() if st.name != self.name]
+        # News younger than our news of the operator first: it tells where
+        # the operator may have gone.
+        newer = [[sp for sp in group if sp[0] > self.operator_heard.stamp_s] for group in (ends, seen)]
+        heard = [(self.operator_heard.stamp_s, self.operator_heard.target)]
+        for _ in range(2):
+            for group in newer + [seen, heard]:
+                for _, point in sorted(group, key=lambda sp: -sp[0]):
+                    if fresh(tuple(point)):
+                        self.operator = OperatorState(tuple(point), tuple(point), self.operator.stamp_s)
+                        self.log.add(self.now, "operator_search", point=tuple(point))
+                        return
+            # Everywhere searched: start again from the newest news (but not here).
+            self.searched = [self.here]
 
     def _may_meet(self, ev: PlanEvent) -> bool:
         """The planner of a pair first settles an earlier-or-equal meeting

@@ -49,6 +49,7 @@ Point = Tuple[float, float]
 PING_TIMEOUT_S = 1.6      # a gap in the chain's heartbeat longer than this is a break
 LINK_MARGIN = 0.95        # anchors are placed within 95 % of the link range
 TIGHT_LINK_MARGIN = 0.7   # ... and within 70 % once the chain has dropped pings (flaky links)
+WALK_BACK_T_H = 8.0       # an operator nobody reached for this many T_h after walking for a chain walks back
 
 
 @dataclass
@@ -77,6 +78,9 @@ class TaskRecord:
     ping_gaps: int = 0                 # pings lost while the chain stood
     tighten: bool = False              # re-plan the chain with shorter links at the next chance
     tighten_retry_s: float = -math.inf
+    robot_lost_s: Optional[float] = None   # given up at this time because i_k was presumed lost
+    op_from: Optional[Point] = None        # where the operator stood before it walked for this task
+    assigned_s: float = -1.0
 
     def news(self, now: float) -> TaskNews:
         return TaskNews(self.task_id, self.point, self.robot, self.priority, self.status,
@@ -260,15 +264,19 @@ class TaskDesk:
         A robot taken off the ring as lost that is heard of again (it was only
         out of reach) goes back in after its reported predecessor."""
         self._restore_heard()
+        self._reopen_heard()
+        self._walk_back_if_unheard()
         lost = set(self.lost_robots())
         if not lost:
             return
         for rec in self.tasks.values():
             if rec.status in ("confirmed", "received") and rec.robot in lost:
                 self._unservable(rec, f"the task robot {rec.robot} was lost")
+                rec.robot_lost_s = self.op.now
             if rec.status == "assigned" and lost & set(rec.chain):
                 if rec.robot in lost:
                     self._unservable(rec, f"the task robot {rec.robot} was lost")
+                    rec.robot_lost_s = self.op.now
                 else:
                     rec.status = "confirmed"
                     self.op.log.add(self.op.now, "task_replanned", task_id=rec.task_id,
@@ -280,6 +288,41 @@ class TaskDesk:
             if name in self.ring:
                 self.dropped[name] = self.op.now
         self.ring = [n for n in self.ring if n not in lost]
+
+    def _walk_back_if_unheard(self) -> None:
+        """The operator walked for a chain that never came up and nobody has
+        reached it for WALK_BACK_T_H x T_h: the decision (and the operator's
+        new place) did not get through to the fleet (not in the paper).  It
+        walks back to where the fleet last knew it and plans the task again."""
+        op = self.op
+        heard = max(list(op.returns.values()) + [r.last_ping for r in self.tasks.values()] + [-math.inf])
+        for rec in self._by_priority():
+            if rec.status != "assigned" or rec.op_from is None:
+                continue
+            if op.now - max(heard, rec.assigned_s) <= WALK_BACK_T_H * op.config.return_latency_s:
+                continue
+            back = rec.op_from
+            rec.op_from = rec.op_target = None
+            rec.status = "confirmed"
+            for name in rec.chain:
+                if self.busy.get(name) == rec.task_id:
+                    self.busy.pop(name, None)
+            op.set_target(back)
+            op.log.add(op.now, "operator_walk_back", task_id=rec.task_id, target=back)
+            return
+
+    def _reopen_heard(self) -> None:
+        """A task given up because its robot was presumed lost is opened
+        again when that robot is heard of (it was only out of reach): it
+        still needs help."""
+        for rec in self._by_priority():
+            if rec.status == "unservable" and rec.robot_lost_s is not None and \
+                    self._last_heard(rec.robot) > rec.robot_lost_s:
+                rec.status = "confirmed"
+                rec.reason = ""
+                rec.robot_lost_s = None
+                rec.link_margin = LINK_MARGIN
+                self.op.log.add(self.op.now, "task_reopened", task_id=rec.task_id, robot=rec.robot)
 
     def _restore_heard(self) -> None:
         op = self.op
@@ -571,6 +614,8 @@ class TaskDesk:
         rec.anchors = list(topo.anchors)
         rec.status = "assigned"
         rec.op_target = op_target
+        rec.assigned_s = now
+        rec.op_from = op.here if op_target is not None else None
         for name in chain:
             self.busy[name] = rec.task_id
         self._repair_ring(list(chain), rec.task_id)   # robots already off the ring are skipped

@@ -103,7 +103,7 @@ class MissionMonitor:
         if tid is not None and self.task_monitor is not None:
             if ev.kind in ("task_unservable", "task_rejected"):
                 self.task_monitor.mark_unservable(int(tid), str(ev.get("reason", ev.kind)))
-            elif ev.kind in ("task_confirmed", "task_assigned"):   # a postponed task came back
+            elif ev.kind in ("task_confirmed", "task_assigned", "task_reopened"):   # it came back
                 self.task_monitor.unservable.pop(int(tid), None)
         self._tick(ev.time_s)
 

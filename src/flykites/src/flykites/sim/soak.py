@@ -16,10 +16,13 @@ observer looks at the true state after every engine step and reports:
   reached the operator": data of a meeting is allowed ``grace_s`` (default
   300 s = 5 T_h) to travel to the operator, and only cells that are free in
   the final truth and in the final reachable area count.
-* ``unserved_task``: a task without ``completed_s`` whose only reason is the
-  default "not served before the mission ended" (nobody declared it
-  unservable), counted only when the method's operator serves tasks
-  (``serves_tasks``); otherwise such tasks are listed as ``tasks_not_served``.
+* ``unserved_task``: a task without ``completed_s`` whose robot is alive at
+  the end and whose reason is the default "not served before the mission
+  ended" (nobody declared it unservable) or "the task robot ... was lost"
+  (the operator gave it up, wrongly since the robot lives), counted only
+  when the method's operator serves tasks (``serves_tasks``); otherwise such
+  tasks are listed as ``tasks_not_served``.  The task of a robot that died
+  is not servable (nobody needs help there); it is listed in the details.
 
 The injector is handed to ``run_mission(faults=...)`` and also runs as an
 engine observer next to the watch; it applies each fault once, so whichever
@@ -46,6 +49,8 @@ from ..errors import InputError
 
 FAILURE_KINDS = ("deadlock", "raised", "lost_map_data", "unserved_task")
 DEFAULT_UNSERVED = "not served before the mission ended"   # metrics' reason when nobody gave one
+LOST_PREFIX = "the task robot"   # the desk's reason when it presumed the task robot lost
+FAULT_WINDOW_S = 1500.0          # random faults strike within this much of the start
 MOVE_M = 0.5                  # a robot that got this far from its mark made progress
 CHECK_S = 5.0                 # the watch samples every 5 s of mission time
 
@@ -58,7 +63,7 @@ class RunSpec:
     seed: int
     faults: str = "random"            # "random" or a fault file
     robots: int = 8
-    time_limit_s: float = 3000.0
+    time_limit_s: float = 6000.0
     deadlock_s: float = 300.0
     grace_s: float = 300.0
     lost_tolerance_m2: float = 1.0
@@ -221,10 +226,10 @@ def _tasks_for(world_path: str, world: Any, count: int, seed: int) -> List[Any]:
 
 def schedule_for(spec: RunSpec) -> Any:
     """The run's fault schedule: the file, or random faults seeded by the run's
-    seed over the first half of the time limit."""
+    seed within the first FAULT_WINDOW_S of the mission (while it explores)."""
     from .faults import load_faults, random_faults
     if spec.faults == "random":
-        return random_faults(spec.seed, spec.robots, spec.time_limit_s / 2.0)
+        return random_faults(spec.seed, spec.robots, min(FAULT_WINDOW_S, spec.time_limit_s / 2.0))
     return load_faults(spec.faults)
 
 
@@ -281,8 +286,19 @@ def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
         out.failures.append("lost_map_data")
         out.details["lost_map_data"] = "; ".join(lost)
     out.tasks = len(m["tasks"])
-    left = [t["id"] for t in m["tasks"]
-            if t["completed_s"] is None and t.get("unservable_reason", DEFAULT_UNSERVED) == DEFAULT_UNSERVED]
+    # A task is servable while its robot lives: one left with the default
+    # reason, or given up because its robot was presumed lost although it
+    # is alive, is a failure; the task of a robot that died is not.
+    alive = {n for n, b in engine.bodies.items() if b.alive}
+    left, moot = [], []
+    for t in m["tasks"]:
+        reason = t.get("unservable_reason", DEFAULT_UNSERVED)
+        if t["completed_s"] is not None or not (reason == DEFAULT_UNSERVED or reason.startswith(LOST_PREFIX)):
+            continue
+        robot = t.get("robot")
+        (moot if robot is not None and robot not in alive else left).append(t["id"])
+    if moot:
+        out.details["task_robot_dead"] = f"tasks {moot}: their robot died (not servable)"
     if getattr(engine.agents.get(OPERATOR), "serves_tasks", False):
         if left:
             out.failures.append("unserved_task")
@@ -294,7 +310,7 @@ def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
 # ----------------------------------------------------------------------------- many runs
 
 def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = "random",
-         out: Optional[str] = None, workers: int = 2, time_limit_s: float = 3000.0,
+         out: Optional[str] = None, workers: int = 2, time_limit_s: float = 6000.0,
          robots: int = 8, deadlock_s: float = 300.0, grace_s: float = 300.0,
          random_tasks: int = 3) -> SoakReport:
     """Run every (world, seed) pair under faults and report failures.

@@ -24,8 +24,9 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="folder for soak.json and soak.md")
     p.add_argument("--workers", type=_non_negative_int, default=2, metavar="K",
                    help="worker processes (0: run in this process)")
-    p.add_argument("--time-limit", type=_positive_float, default=3000.0, metavar="S",
-                   help="mission time limit of each run in seconds (default 3000)")
+    p.add_argument("--time-limit", type=_positive_float, default=6000.0, metavar="S",
+                   help="mission time limit of each run in seconds (default 6000: twice a slow fault-free "
+                        "cave mission, so that 'unserved' means never, not late)")
     p.add_argument("--robots", type=_positive_int, default=8)
     p.add_argument("--deadlock", type=_positive_float, default=300.0, metavar="S",
                    help="mission seconds without progress that count as a deadlock (default 300)")

@@ -98,6 +98,7 @@ class TaskMonitor:
             if reason:
                 self.unservable[tid] = reason
                 continue
+            self.unservable.pop(tid, None)     # the operator opened it again
             return False
         return True
 

@@ -157,7 +157,7 @@ def _solve(nav: NavGraph, frontiers: Sequence[Frontier], chosen: List[int], here
         ret_nodes = [f.node for f, ev in zip(fixed_i, events_i) if ev is return_event]
         if ret_nodes and ret_nodes[0] in plan.route_i:
             k = plan.route_i.index(ret_nodes[0])
-            if k < len(plan.arrival_i):
+            if k < len(plan.arrival_i) and math.isfinite(plan.arrival_i[k]):
                 return_event = PlanEvent("return", "operator", return_event.point,
                                          max(float(plan.arrival_i[k]), now_s))
     meet_time = float(plan.meet_time_s)

@@ -497,6 +497,7 @@ def _duration_ticks(x: np.ndarray, big: int) -> np.ndarray:
 
 def _horizon(inst: _Inst, tk: _Ticks) -> int:
     ends = [inst.deadline] + [ev.latest_s for evs in inst.fixed for ev in evs] + list(inst.start_time)
+    ends = [t for t in ends if math.isfinite(t)] or [tk.base]    # an event at t = inf bounds nothing
     return max(tk.hi(max(ends)), 1) + 1
 
 
