@@ -128,3 +128,24 @@ def test_soak_command(rooms_file, tmp_path, capsys):
     with pytest.raises(InputError, match="none.world"):
         bad.func(bad)
     assert not (tmp_path / "x").exists()
+
+
+def test_a_task_given_up_for_a_living_robot_is_unserved_but_not_that_of_a_dead_one():
+    from flykites.sim.soak import RunResult, judge
+    grid = np.zeros((10, 10), dtype=np.int8)
+    operator = SimpleNamespace(serves_tasks=True, known_map=lambda: grid)
+    engine = SimpleNamespace(truth=SimpleNamespace(data=grid, resolution=0.1), time_s=900.0,
+                             bodies={"robot_1": SimpleNamespace(alive=True), "robot_2": SimpleNamespace(alive=False)},
+                             agents={OPERATOR: operator})
+    tasks = [{"id": 1, "robot": "robot_1", "completed_s": None, "unservable_reason": "the task robot robot_1 was lost"},
+             {"id": 2, "robot": "robot_2", "completed_s": None, "unservable_reason": "the task robot robot_2 was lost"},
+             {"id": 3, "robot": "robot_1", "completed_s": 500.0},
+             {"id": 4, "robot": "robot_1", "completed_s": None,
+              "unservable_reason": "the task location cannot be reached on the explored map"}]
+    metrics = {"operator_map_time_s": 800.0, "sim_s": 900.0, "operator_coverage": 1.0, "tasks": tasks}
+    result = SimpleNamespace(metrics=metrics, engine=engine, reachable=np.ones((10, 10), dtype=bool))
+    out = RunResult(world="w", seed=0)
+    judge(out, result, SoakWatch())
+    assert out.failures == ["unserved_task"]
+    assert "[1]" in out.details["unserved_task"]          # alive: it was servable
+    assert "[2]" in out.details["task_robot_dead"]        # dead: nobody needs help there

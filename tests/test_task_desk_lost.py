@@ -1,5 +1,7 @@
 """When the operator's task desk presumes a robot lost, and when it takes it back."""
 
+from types import SimpleNamespace
+
 from flykites.agents.interface import MissionSetup
 from flykites.agents.operator import FlyKitesOperator
 from flykites.agents.packets import RobotState, TaskNews
@@ -52,3 +54,47 @@ def test_a_robot_dropped_as_lost_goes_back_into_the_ring_when_heard_again():
     op.desk._replan_broken()
     assert op.desk.ring == ["robot_1", "robot_2", "robot_3", "robot_4"]
     assert any(e.kind == "ring_restored" and e.get("robot") == "robot_3" for e in op.log.drain())
+
+
+def test_a_task_given_up_for_its_lost_robot_reopens_when_the_robot_is_heard_of():
+    from flykites.agents.packets import RelayAssignment
+    from flykites.sim.task_monitor import TaskMonitor
+    from flykites.world.tasks import TaskSpec
+    op = operator_at(0.0)
+    for k, name in enumerate(ROBOTS):
+        heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    rec = op.desk.tasks[7]
+    rec.status, rec.chain = "assigned", ("robot_2", "robot_3")
+    rec.roles = {"robot_2": RelayAssignment(7, "robot_2", (3.0, 3.0), 0, rec.chain, 0.0)}
+    op.desk.busy.update({"robot_2": 7, "robot_3": 7})
+    op.now = 20.0 * op.config.return_latency_s        # silent past the chain's limit (16 T_h)
+    op.desk._replan_broken()
+    assert rec.status == "unservable" and op.desk.unservable_reason(7).startswith("the task robot robot_2")
+    engine = SimpleNamespace(agents={"operator": op})
+    monitor = TaskMonitor([TaskSpec(7, (3.0, 3.0), 1.0, 30.0)], None, op.config)
+    assert monitor.all_finished(engine)                # the mission could end without it ...
+    op.now += 30.0
+    heard(op, "robot_2", op.now, "robot_1", "robot_3")   # ... but robot_2 was only out of reach
+    op.desk._replan_broken()
+    assert rec.status == "confirmed" and op.desk.unservable_reason(7) is None
+    assert any(e.kind == "task_reopened" for e in op.log.drain())
+    assert not monitor.all_finished(engine) and 7 not in monitor.unservable
+
+
+def test_an_operator_nobody_reaches_after_walking_for_a_chain_walks_back():
+    from flykites.agents.task_desk import WALK_BACK_T_H
+    op = operator_at(0.0)
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    rec = op.desk.tasks[7]
+    rec.status, rec.chain, rec.assigned_s = "assigned", ("robot_2", "robot_3"), 100.0
+    rec.op_from, rec.op_target = (1.0, 1.0), (4.0, 2.0)
+    op.desk.busy.update({"robot_2": 7, "robot_3": 7})
+    op.returns["robot_4"] = 90.0                       # the last robot that reached the operator
+    op.now = 100.0 + 0.5 * WALK_BACK_T_H * op.config.return_latency_s
+    op.desk._walk_back_if_unheard()
+    assert rec.status == "assigned"                    # a transition may take a while
+    op.now = 100.0 + 1.01 * WALK_BACK_T_H * op.config.return_latency_s
+    op.desk._walk_back_if_unheard()
+    assert rec.status == "confirmed" and op.target == (1.0, 1.0) and not op.desk.busy
+    assert any(e.kind == "operator_walk_back" for e in op.log.drain())

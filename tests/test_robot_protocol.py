@@ -1,4 +1,5 @@
-"""Who plans a meeting when two ring neighbours' views of the ring disagree."""
+"""Robot protocol corner cases: who plans a meeting when two ring views disagree,
+and where a robot looks for an operator that is not where it last heard it is."""
 
 import itertools
 
@@ -47,3 +48,22 @@ def test_every_pair_of_views_gives_exactly_one_planner():
         a, b = robot(names[0], pa, sa), robot(names[1], pb, sb)
         roles = settled(a, b)
         assert roles[0] != roles[1], (pa, sa, pb, sb, roles)
+
+
+def test_a_robot_that_misses_the_operator_twice_at_a_place_looks_for_it_elsewhere():
+    """(Not the paper's: the operator walked while its news did not reach us.)"""
+    from flykites.agents.packets import OperatorState, RelayAssignment
+    r = robot("robot_3", "robot_2", "robot_4")
+    r.operator = r.operator_heard = OperatorState((1.0, 1.0), (1.0, 1.0), 100.0)
+    r.here = (1.0, 1.0)
+    r.states["robot_5"] = RobotState("robot_5", (15.0, 2.0), 300.0, "spread")      # newer than the operator's news
+    r.relays[(4, "robot_6")] = RelayAssignment(4, "robot_6", (9.0, 9.0), 1, ("robot_7", "robot_6"), 250.0)
+    r._search_operator()
+    assert r.operator.target == (1.0, 1.0)             # the first miss: wait, it may come back
+    r._search_operator()
+    assert r.operator.target == (9.0, 9.0)             # the end of a chain decided after that news
+    assert r.operator.stamp_s == 100.0                 # a guess: any real news replaces it
+    r.here = (9.0, 9.0)
+    r._search_operator()
+    r._search_operator()
+    assert r.operator.target == (15.0, 2.0)            # then the newest robot position
