@@ -149,3 +149,16 @@ def test_a_task_given_up_for_a_living_robot_is_unserved_but_not_that_of_a_dead_o
     assert out.failures == ["unserved_task"]
     assert "[1]" in out.details["unserved_task"]          # alive: it was servable
     assert "[2]" in out.details["task_robot_dead"]        # dead: nobody needs help there
+
+
+def test_the_task_of_a_robot_that_died_does_not_hold_the_mission_open():
+    from flykites.config import Config
+    from flykites.sim.task_monitor import DEAD_TASK_ROBOT, TaskMonitor
+    from flykites.world.tasks import TaskSpec
+    monitor = TaskMonitor([TaskSpec(1, (3.0, 3.0), 1.0, 30.0)], None, Config())
+    operator = SimpleNamespace(serves_tasks=True, unservable_reason=lambda tid: None)
+    engine = SimpleNamespace(agents={OPERATOR: operator}, bodies={"robot_2": SimpleNamespace(alive=True)})
+    monitor.tasks[1].robot = "robot_2"                 # robot_2 saw it first: it needs help there
+    assert not monitor.all_finished(engine)
+    engine.bodies["robot_2"].alive = False
+    assert monitor.all_finished(engine) and monitor.unservable[1] == DEAD_TASK_ROBOT

@@ -127,6 +127,7 @@ class FlyKitesOperator:
     def _after_update(self, src: str) -> None:
         """A robot's data arrived: serve a task through it, or follow the fleet."""
         if self.serves_tasks:
+            self.desk.member_back(src)
             st = self.states.get(src)
             if st is not None and src not in self.desk.busy and src not in self.desk.waiting and \
                     not any(e.kind == "meet" for e in st.plan) and st.stamp_s >= self.now - 5.0:

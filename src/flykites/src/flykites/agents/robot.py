@@ -41,6 +41,7 @@ CHECK_PERIOD_S = 2.0
 DECISION_WAIT_S = 5.0     # how long past the operator's interaction time a messenger waits for it
 SPARE_S = 10.0            # time to spare at a meeting point that is worth a frontier detour
 GIVE_UP_MISSES = 3        # consecutive misses after which a ring partner counts as lost
+RELAY_GIVE_UP_T_H = 16.0  # a relay without a sign of its chain for this many T_h goes home (the desk's limit)
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
@@ -106,6 +107,8 @@ class FlyKitesRobot:
         self.misses: Dict[str, int] = {}
         self.searched: List[Point] = []     # places the operator was looked for in vain
         self.missed_at: List[Point] = []    # places where a return found no operator
+        self.chain_heard_s = -math.inf      # when our relay chain last showed it stands (or we reached the anchor)
+        self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
         self.here: Point = setup.start
@@ -566,6 +569,8 @@ class FlyKitesRobot:
         """A relay role (eq. 7) or the task-robot role reached us (III-C1 stage I)."""
         if ra.task_id in self.finished_tasks:
             return
+        if ra.stamp_s <= self.abandoned.get(ra.task_id, -math.inf):
+            return
         if self.role is not None and self.role.stamp_s >= ra.stamp_s:
             return
         direct = self.role is not None or self.mode in ("relay", "task")
@@ -696,6 +701,20 @@ class FlyKitesRobot:
             self.forward_to = mine.chain[mine.index - 1]
             self.forward_until = self.now + 3.0
 
+    def _give_up_role(self) -> None:
+        """A relay whose chain never came up (or whose end of task never
+        reached it) for RELAY_GIVE_UP_T_H x T_h goes home with its data; the
+        operator re-inserts it (not in the paper: a chain member may die, or
+        the decision may not reach the others).  A later role for the same
+        task is still taken."""
+        role = self.role
+        self.abandoned[role.task_id] = role.stamp_s
+        self.role = None
+        self.mode = "spread"
+        self.pred = self.succ = ""
+        self.plan = [PlanEvent("return", OPERATOR, self._operator_point(), self.now)]
+        self.log.add(self.now, "relay_gave_up", task_id=role.task_id, index=role.index)
+
     def _up_neighbour(self, role: RelayAssignment) -> str:
         return role.chain[role.index + 1] if role.index + 1 < len(role.chain) else OPERATOR
 
@@ -705,6 +724,7 @@ class FlyKitesRobot:
             return
         if src == role.chain[role.index - 1]:
             actions.append(Send(Packet(self.name, self._up_neighbour(role), ping)))
+            self.chain_heard_s = self.now
 
     def _relay_move(self, obs: Observation, actions: List) -> None:
         """Transition to the anchor, then hold it; the task robot pings."""
@@ -718,7 +738,11 @@ class FlyKitesRobot:
             return
         if self.mode == "transition":
             self.mode = "task" if role.index == 0 else "relay"
+            self.chain_heard_s = self.now
             self.log.add(self.now, "at_anchor", task_id=role.task_id, index=role.index)
+        if role.index >= 1 and self.now - self.chain_heard_s > RELAY_GIVE_UP_T_H * self.config.return_latency_s:
+            self._give_up_role()
+            return
         if role.index == 0:
             actions.append(Send(Packet(self.name, self._up_neighbour(role), ChainPing(role.task_id, self.now))))
 

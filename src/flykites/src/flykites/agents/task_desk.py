@@ -42,7 +42,7 @@ from ..relay.assignment import InfeasibleAssignment, bottleneck_assignment, rela
 from ..relay.topology import RelayTopology, operator_advance, relay_topology, topology_with_operator_at
 from ..relay.transitions import SpreadEvent, reinsertion_plan, repair_ring, ring_neighbours
 from .packets import ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
-from .robot import RETRY_GAP_S
+from .robot import RELAY_GIVE_UP_T_H, RETRY_GAP_S
 
 Point = Tuple[float, float]
 
@@ -288,6 +288,24 @@ class TaskDesk:
             if name in self.ring:
                 self.dropped[name] = self.op.now
         self.ring = [n for n in self.ring if n not in lost]
+
+    def member_back(self, name: str) -> None:
+        """Robot ``name``, of a chain that never came up, reached the operator
+        in spread mode long after the assignment (later than a relay waits,
+        ``RELAY_GIVE_UP_T_H``): it gave up its role, so the task is planned
+        again without waiting for the others."""
+        op = self.op
+        st = op.states.get(name)
+        rec = self.tasks.get(self.busy.get(name, -1))
+        if st is None or rec is None or rec.status != "assigned" or st.mode not in ("spread", "messenger"):
+            return
+        if st.stamp_s <= rec.assigned_s + RELAY_GIVE_UP_T_H * op.config.return_latency_s:
+            return
+        rec.status = "confirmed"
+        for member in rec.chain:
+            if self.busy.get(member) == rec.task_id:
+                self.busy.pop(member, None)
+        op.log.add(op.now, "task_replanned", task_id=rec.task_id, gave_up=[name])
 
     def _walk_back_if_unheard(self) -> None:
         """The operator walked for a chain that never came up and nobody has

@@ -46,6 +46,7 @@ import numpy as np
 
 from ..agents.interface import OPERATOR
 from ..errors import InputError
+from .task_monitor import DEAD_TASK_ROBOT
 
 FAILURE_KINDS = ("deadlock", "raised", "lost_map_data", "unserved_task")
 DEFAULT_UNSERVED = "not served before the mission ended"   # metrics' reason when nobody gave one
@@ -293,6 +294,9 @@ def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
     left, moot = [], []
     for t in m["tasks"]:
         reason = t.get("unservable_reason", DEFAULT_UNSERVED)
+        if t["completed_s"] is None and reason == DEAD_TASK_ROBOT:
+            moot.append(t["id"])
+            continue
         if t["completed_s"] is not None or not (reason == DEFAULT_UNSERVED or reason.startswith(LOST_PREFIX)):
             continue
         robot = t.get("robot")

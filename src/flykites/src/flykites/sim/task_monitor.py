@@ -30,6 +30,9 @@ class TaskTruth:
     finished_unserved: bool = False
 
 
+DEAD_TASK_ROBOT = "its robot died before it was served"
+
+
 class TaskMonitor:
     def __init__(self, tasks: Sequence[TaskSpec], link_model, config: Config) -> None:
         self.tasks: Dict[int, TaskTruth] = {t.id: TaskTruth(t) for t in tasks}
@@ -87,12 +90,20 @@ class TaskMonitor:
 
     def all_finished(self, engine) -> bool:
         """Every task is accomplished, or was reported unservable by the
-        operator, or the method serves no tasks at all."""
+        operator, or is moot because its robot died; or the method serves
+        no tasks at all."""
         if not getattr(engine.agents.get(OPERATOR), "serves_tasks", False):
             return True
         operator = engine.agents[OPERATOR]
+        bodies = getattr(engine, "bodies", {})
         for tid, truth in self.tasks.items():
             if truth.completed_s is not None:
+                continue
+            body = bodies.get(truth.robot) if truth.robot is not None else None
+            if body is not None and not body.alive:
+                # The robot that needed help died: nobody needs it any more
+                # (and the operator may never hear of the task).
+                self.unservable[tid] = DEAD_TASK_ROBOT
                 continue
             reason = operator.unservable_reason(tid) if hasattr(operator, "unservable_reason") else None
             if reason:
