@@ -2,8 +2,12 @@
 and where a robot looks for an operator that is not where it last heard it is."""
 
 import itertools
+import math
+from types import SimpleNamespace
 
-from flykites.agents.interface import MissionSetup
+import numpy as np
+
+from flykites.agents.interface import MissionSetup, NavStatus
 from flykites.agents.packets import RobotState
 from flykites.agents.robot import FlyKitesRobot
 from flykites.config import Config
@@ -67,3 +71,22 @@ def test_a_robot_that_misses_the_operator_twice_at_a_place_looks_for_it_elsewher
     r._search_operator()
     r._search_operator()
     assert r.operator.target == (15.0, 2.0)            # then the newest robot position
+
+
+def test_a_relay_whose_anchor_it_cannot_reach_holds_the_nearest_place_it_can():
+    """An anchor planned on the operator's map may lie beyond a wall on the relay's own map."""
+    from flykites.agents.interface import NavigateTo, Pose
+    from flykites.agents.packets import RelayAssignment
+    r = robot("robot_3", "robot_2", "robot_4")
+    grid = np.zeros((20, 20), dtype=np.int8)
+    grid[:, 12:] = 100                                  # the relay's map: a wall from x = 1.2 m on
+    r.knowledge.data[:] = grid                          # (nothing planned on it yet)
+    r.role = RelayAssignment(4, "robot_3", (1.5, 1.0), 1, ("robot_7", "robot_3"), 10.0)
+    r.mode = "transition"
+    r.here, r.now = (0.4, 1.0), 20.0
+    actions = []
+    r._relay_move(SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(0.4, 1.0, 0.0)), actions)
+    held = r.role.anchor
+    assert held != (1.5, 1.0) and held[0] < 1.2 and math.dist(held, (1.5, 1.0)) <= 2.0
+    assert any(isinstance(a, NavigateTo) and a.goal == held for a in actions)
+    assert any(e.kind == "anchor_moved" for e in r.log.drain())

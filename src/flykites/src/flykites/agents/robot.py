@@ -18,6 +18,7 @@ The relay-mode roles (III-B/C) are layered on top by
 """
 
 import math
+import dataclasses
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Tuple
 
@@ -108,6 +109,7 @@ class FlyKitesRobot:
         self.searched: List[Point] = []     # places the operator was looked for in vain
         self.missed_at: List[Point] = []    # places where a return found no operator
         self.chain_heard_s = -math.inf      # when our relay chain last showed it stands (or we reached the anchor)
+        self.last_search_s = -math.inf      # when we last counted a wait for the operator as a miss
         self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
@@ -701,6 +703,19 @@ class FlyKitesRobot:
             self.forward_to = mine.chain[mine.index - 1]
             self.forward_until = self.now + 3.0
 
+    def _nearest_reachable(self, target: Point, within_m: float = 2.0) -> Optional[Point]:
+        """The node of our navigation graph nearest to ``target`` (metres)
+        among those within ``within_m`` of it that we can reach; None if none."""
+        nav = self.knowledge.nav(self.now)
+        field = nav.field(self.here)
+        if field is None or nav.n_nodes == 0:
+            return None
+        near = [i for i in nav.tree.query_ball_point(target, within_m) if math.isfinite(field.distances[i])]
+        if not near:
+            return None
+        best = min(near, key=lambda i: distance(tuple(nav.node_points[i]), target))
+        return (float(nav.node_points[best][0]), float(nav.node_points[best][1]))
+
     def _give_up_role(self) -> None:
         """A relay whose chain never came up (or whose end of task never
         reached it) for RELAY_GIVE_UP_T_H x T_h goes home with its data; the
@@ -733,8 +748,15 @@ class FlyKitesRobot:
         if distance(self.here, target) > 0.2:
             goal = self.driver.goal
             idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
-            if idle or distance(goal, target) > 1e-6:
-                self._go(target, actions)
+            if (idle or distance(goal, target) > 1e-6) and not self._go(target, actions):
+                # The anchor was planned on the operator's map; on ours it may
+                # lie behind a gap we cannot pass: hold the nearest place we
+                # can reach instead of trying forever.
+                alt = self._nearest_reachable(target)
+                if alt is not None:
+                    self.role = dataclasses.replace(role, anchor=alt)
+                    self.log.add(self.now, "anchor_moved", task_id=role.task_id, planned=target, held=alt)
+                    self._go(alt, actions)
             return
         if self.mode == "transition":
             self.mode = "task" if role.index == 0 else "relay"
@@ -799,6 +821,19 @@ class FlyKitesRobot:
                 # the operator re-inserts us into the ring.
                 self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
                 self.log.add(now, "orphan_return")
+                ev = self.next_event()
+        if ev is None and self.role is None and OPERATOR not in obs.neighbours and \
+                distance(self.here, self._operator_point()) <= self.config.link_range_m and \
+                now - max(self.last_contact.get(OPERATOR, -math.inf), self.last_search_s) \
+                > self.config.return_latency_s:
+            # Nothing to do but wait for the operator here, and it has not
+            # come for T_h: count it as a missed return (look elsewhere at
+            # the second miss).
+            self.last_search_s = now
+            self.log.add(now, "return_missed", point=self.here)
+            self._search_operator()
+            if distance(self.here, self._operator_point()) > self.config.link_range_m:
+                self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
                 ev = self.next_event()
         goal = self.driver.goal
         idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
