@@ -173,6 +173,18 @@ def test_cache_key_covers_world_files(tmp_path):
     assert key() != base
 
 
+def test_cache_key_covers_the_library_source(tmp_path, monkeypatch):
+    """A changed algorithm must not be answered from the cache."""
+    import flykites.eval.compare as compare
+    world = tmp_path / "w.png"
+    Image.fromarray(np.full((40, 60), 255, np.uint8), mode="L").save(str(world))
+    digest = compare.source_digest()
+    assert len(digest) == 64 and compare.source_digest() == digest
+    before = run_key(str(world), None, 0, "flykites", 0, 2, None, {})
+    monkeypatch.setattr(compare, "source_digest", lambda: "0" * 64)
+    assert run_key(str(world), None, 0, "flykites", 0, 2, None, {}) != before
+
+
 def test_bad_inputs_raise_input_error(tmp_path):
     world = tiny_world(tmp_path)
     with pytest.raises(InputError):

@@ -84,9 +84,27 @@ def test_a_relay_whose_anchor_it_cannot_reach_holds_the_nearest_place_it_can():
     r.role = RelayAssignment(4, "robot_3", (1.5, 1.0), 1, ("robot_7", "robot_3"), 10.0)
     r.mode = "transition"
     r.here, r.now = (0.4, 1.0), 20.0
+    r.role_taken_s = 15.0
     actions = []
     r._relay_move(SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(0.4, 1.0, 0.0)), actions)
     held = r.role.anchor
     assert held != (1.5, 1.0) and held[0] < 1.2 and math.dist(held, (1.5, 1.0)) <= 2.0
     assert any(isinstance(a, NavigateTo) and a.goal == held for a in actions)
     assert any(e.kind == "anchor_moved" for e in r.log.drain())
+
+
+def test_a_chain_member_that_never_gets_to_its_place_goes_home():
+    from flykites.agents.packets import RelayAssignment
+    from flykites.agents.robot import RELAY_GIVE_UP_T_H
+    r = robot("robot_3", "robot_2", "robot_4")
+    r.here, r.now = (0.4, 1.0), 10.0
+    r._take_role(RelayAssignment(4, "robot_3", (1.5, 1.0), 1, ("robot_7", "robot_3"), 9.0))
+    assert r.mode == "transition" and r.role is not None
+    r.now = 10.0 + RELAY_GIVE_UP_T_H * r.config.return_latency_s + 1.0
+    r._relay_move(SimpleNamespace(nav=NavStatus.FAILED), [])
+    assert r.role is None and r.mode == "spread"
+    assert [e.kind for e in r.plan] == ["return"]               # home with its data
+    r._take_role(RelayAssignment(4, "robot_3", (1.5, 1.0), 1, ("robot_7", "robot_3"), 9.0))
+    assert r.role is None                                      # not the role it gave up ...
+    r._take_role(RelayAssignment(4, "robot_3", (1.5, 1.0), 1, ("robot_7", "robot_3"), 900.0))
+    assert r.role is not None                                  # ... but a new one for the same task

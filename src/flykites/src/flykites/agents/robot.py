@@ -110,6 +110,7 @@ class FlyKitesRobot:
         self.missed_at: List[Point] = []    # places where a return found no operator
         self.chain_heard_s = -math.inf      # when our relay chain last showed it stands (or we reached the anchor)
         self.last_search_s = -math.inf      # when we last counted a wait for the operator as a miss
+        self.role_taken_s = -math.inf       # when our current relay role reached us
         self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
@@ -577,6 +578,7 @@ class FlyKitesRobot:
             return
         direct = self.role is not None or self.mode in ("relay", "task")
         self.role = ra
+        self.role_taken_s = self.now
         self.mode = "transition"
         self.heading_to = None
         self.goals = []
@@ -718,7 +720,8 @@ class FlyKitesRobot:
 
     def _give_up_role(self) -> None:
         """A relay whose chain never came up (or whose end of task never
-        reached it) for RELAY_GIVE_UP_T_H x T_h goes home with its data; the
+        reached it), or a chain member that could not get to its place, for
+        RELAY_GIVE_UP_T_H x T_h goes home with its data; the
         operator re-inserts it (not in the paper: a chain member may die, or
         the decision may not reach the others).  A later role for the same
         task is still taken."""
@@ -745,6 +748,9 @@ class FlyKitesRobot:
         """Transition to the anchor, then hold it; the task robot pings."""
         role = self.role
         target = role.anchor
+        if self.mode == "transition" and self.now - self.role_taken_s > RELAY_GIVE_UP_T_H * self.config.return_latency_s:
+            self._give_up_role()       # it never got to its place (blocked on our map)
+            return
         if distance(self.here, target) > 0.2:
             goal = self.driver.goal
             idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)

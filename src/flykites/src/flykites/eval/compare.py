@@ -23,6 +23,7 @@ in table.md and empty in table.csv.
 """
 
 import csv
+import functools
 import hashlib
 import json
 import math
@@ -146,11 +147,28 @@ def _file_digest(path: str) -> str:
     return h.hexdigest()
 
 
+@functools.lru_cache(maxsize=1)
+def source_digest() -> str:
+    """sha256 (hex) of the library's own Python sources: a changed algorithm
+    is a changed input, so its runs are not taken from the cache."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    h = hashlib.sha256()
+    for folder, dirs, files in sorted(os.walk(root)):
+        dirs.sort()
+        for name in sorted(files):
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                h.update(os.path.relpath(path, root).encode())
+                h.update(_file_digest(path).encode())
+    return h.hexdigest()
+
+
 def run_key(world_path: str, tasks_path: Optional[str], random_k: int, method: str, seed: int,
             robots: int, time_limit_s: Optional[float], config_values: Dict[str, Any]) -> str:
     """sha256 (hex) over everything that determines a run's result: the bytes
     of the world and its referenced files, of the task file, the method, seed,
-    robot count, time limit, all config values and the library version."""
+    robot count, time limit, all config values, the library version and its
+    source code (:func:`source_digest`)."""
     from .. import __version__
     h = hashlib.sha256()
     world_deps = world_dependencies(world_path)
@@ -164,7 +182,8 @@ def run_key(world_path: str, tasks_path: Optional[str], random_k: int, method: s
     else:
         h.update(f"random:{int(random_k)}".encode())
     payload = {"method": method, "seed": int(seed), "robots": int(robots),
-               "time_limit_s": time_limit_s, "config": config_values, "version": __version__}
+               "time_limit_s": time_limit_s, "config": config_values, "version": __version__,
+               "code": source_digest()}
     h.update(json.dumps(payload, sort_keys=True, default=str).encode())
     return h.hexdigest()
 
