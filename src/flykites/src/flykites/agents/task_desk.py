@@ -80,6 +80,7 @@ class TaskRecord:
     tighten_retry_s: float = -math.inf
     robot_lost_s: Optional[float] = None   # given up at this time because i_k was presumed lost
     op_from: Optional[Point] = None        # where the operator stood before it walked for this task
+    chains_failed: int = 0                 # chains given up because i_k was silent
     assigned_s: float = -1.0
 
     def news(self, now: float) -> TaskNews:
@@ -274,9 +275,17 @@ class TaskDesk:
                 self._unservable(rec, f"the task robot {rec.robot} was lost")
                 rec.robot_lost_s = self.op.now
             if rec.status == "assigned" and lost & set(rec.chain):
-                if rec.robot in lost:
+                if rec.robot in lost and rec.chains_failed >= 1:
                     self._unservable(rec, f"the task robot {rec.robot} was lost")
                     rec.robot_lost_s = self.op.now
+                elif rec.robot in lost:
+                    # The first chain that never came up: the decision may
+                    # not have reached i_k (lost messages), so plan it once
+                    # more before giving the task up.
+                    rec.chains_failed += 1
+                    rec.status = "confirmed"
+                    self.op.log.add(self.op.now, "task_replanned", task_id=rec.task_id,
+                                    lost=sorted(lost & set(rec.chain)))
                 else:
                     rec.status = "confirmed"
                     self.op.log.add(self.op.now, "task_replanned", task_id=rec.task_id,
