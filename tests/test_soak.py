@@ -122,7 +122,9 @@ def test_soak_command(rooms_file, tmp_path, capsys):
     report = json.loads((out / "soak.json").read_text())
     assert report["settings"]["seeds"] == [3]
     assert code == (1 if report["runs_failed"] else 0)
-    assert "soak: 1 runs" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "soak: 1 runs" in captured.out
+    assert "soak [" in captured.err and "1/1 runs" in captured.err     # the progress bar
     bad = parser.parse_args(["soak", "--seeds", "1", "--worlds", str(tmp_path / "none.world"), "--out",
                              str(tmp_path / "x")])
     with pytest.raises(InputError, match="none.world"):

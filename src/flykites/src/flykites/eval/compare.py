@@ -29,8 +29,6 @@ import json
 import math
 import os
 import re
-import sys
-import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -38,6 +36,7 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ..progress import ProgressBar
 from ..errors import InputError
 
 # (metrics key, table header, csv stem, decimals); order of Table I then the map times.
@@ -293,43 +292,6 @@ def _read_json(path: str) -> Optional[Any]:
             return json.load(handle)
     except (OSError, ValueError):
         return None
-
-
-# ----------------------------------------------------------------------------- progress
-
-class ProgressBar:
-    """``[#####-----] done/total, failures, elapsed`` on one stderr line."""
-
-    def __init__(self, total: int, enabled: bool = True, width: int = 28) -> None:
-        self.total = max(0, total)
-        self.enabled = enabled and sys.stderr is not None
-        self.width = width
-        self.done = 0
-        self.failed = 0
-        self.t0 = time.perf_counter()
-        self.draw()
-
-    def step(self, failed: bool = False) -> None:
-        self.done += 1
-        self.failed += int(failed)
-        self.draw()
-
-    def text(self) -> str:
-        frac = self.done / self.total if self.total else 1.0
-        filled = int(round(frac * self.width))
-        elapsed = time.perf_counter() - self.t0
-        return (f"compare [{'#' * filled}{'-' * (self.width - filled)}] {self.done}/{self.total} runs, "
-                f"{self.failed} failed, {elapsed:6.1f} s")
-
-    def draw(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\r" + self.text())
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
 
 
 # ----------------------------------------------------------------------------- compare

@@ -316,7 +316,7 @@ def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
 def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = "random",
          out: Optional[str] = None, workers: int = 2, time_limit_s: float = 6000.0,
          robots: int = 8, deadlock_s: float = 300.0, grace_s: float = 300.0,
-         random_tasks: int = 3) -> SoakReport:
+         random_tasks: int = 3, progress: bool = False) -> SoakReport:
     """Run every (world, seed) pair under faults and report failures.
 
     Args:
@@ -343,7 +343,7 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
                      deadlock_s=deadlock_s, grace_s=grace_s, random_tasks=random_tasks)
              for w in worlds for s in seed_list]
     wall0 = time.perf_counter()
-    results = _run_all(specs, workers)
+    results = _run_all(specs, workers, progress)
     settings = {"seeds": seed_list, "worlds": list(worlds), "faults": faults, "workers": workers,
                 "time_limit_s": time_limit_s, "robots": robots, "deadlock_s": deadlock_s,
                 "grace_s": grace_s, "method": "flykites"}
@@ -353,9 +353,16 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
     return report
 
 
-def _run_all(specs: List[RunSpec], workers: int) -> List[RunResult]:
+def _run_all(specs: List[RunSpec], workers: int, progress: bool = False) -> List[RunResult]:
+    from ..progress import ProgressBar
+    bar = ProgressBar(len(specs), enabled=progress, label="soak")
     if workers <= 0:
-        return [run_one(s) for s in specs]
+        out = []
+        for s in specs:
+            out.append(run_one(s))
+            bar.step(failed=bool(out[-1].failures))
+        bar.close()
+        return out
     results: Dict[int, RunResult] = {}
     # Runs share nothing: each gets its own world, agents and engine in a worker
     # process, so a crash or a leak stays in that worker.
@@ -369,6 +376,8 @@ def _run_all(specs: List[RunSpec], workers: int) -> List[RunResult]:
                 dead = RunResult(world=specs[k].world, seed=specs[k].seed, failures=["raised"])
                 dead.details["raised"] = f"worker process failed: {type(exc).__name__}: {exc}"
                 results[k] = dead
+            bar.step(failed=bool(results[k].failures))
+    bar.close()
     return [results[k] for k in range(len(specs))]
 
 

@@ -30,6 +30,7 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--robots", type=_positive_int, default=8)
     p.add_argument("--deadlock", type=_positive_float, default=300.0, metavar="S",
                    help="mission seconds without progress that count as a deadlock (default 300)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_soak)
 
 
@@ -39,7 +40,8 @@ def cmd_soak(args: argparse.Namespace) -> int:
         raise InputError("<cli>", f"at most 200 robots, got {args.robots}", field="--robots")
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     report = soak(seeds, args.worlds, faults=args.faults, out=args.out, workers=args.workers,
-                  time_limit_s=args.time_limit, robots=args.robots, deadlock_s=args.deadlock)
+                  time_limit_s=args.time_limit, robots=args.robots, deadlock_s=args.deadlock,
+                  progress=not getattr(args, "quiet", False))
     counts = ", ".join(f"{kind} {n}" for kind, n in report.counts.items())
     print(f"soak: {len(report.runs)} runs, {report.failed_runs} failed ({counts}) in {report.wall_s:.0f} s")
     print(f"wrote {args.out}/soak.json, soak.md")
