@@ -17,8 +17,8 @@ The relay-mode roles (III-B/C) are layered on top by
 :mod:`flykites.agents.relay_role`.
 """
 
-import math
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Tuple
 
@@ -223,9 +223,7 @@ class FlyKitesRobot:
         if data.operator is not None and data.operator.stamp_s > self.operator.stamp_s:
             self.operator = self.operator_heard = data.operator
         for ra in data.relays:
-            key = (ra.task_id, ra.robot)
-            if key not in self.relays or ra.stamp_s > self.relays[key].stamp_s:
-                self.relays[key] = ra
+            self._note_relay(ra)
             if ra.robot == self.name:
                 self._take_role(ra)
         for rc in data.ring_changes:
@@ -402,11 +400,11 @@ class FlyKitesRobot:
         """The operator was not where we last heard it is (it walked while
         no news of it reached us; not in the paper).  The first time at a
         place the robot waits there as before; the second time it looks for
-        the operator where the
-        fleet was last heard of: the end of the newest relay chain we know
-        (the operator stands next to its last relay), else the newest robot
-        position, skipping places already searched.  The guess keeps the old
-        stamp, so any real news of the operator replaces it."""
+        the operator where the fleet was last heard of: the end of the newest
+        relay chain we know (the operator stands next to its last relay),
+        else the newest robot position, skipping places already searched.
+        The guess keeps the old stamp, so any real news of the operator
+        replaces it."""
         far = self.config.link_range_m
         place = self._operator_point()
         if not any(distance(place, q) <= far for q in self.missed_at):
@@ -661,10 +659,8 @@ class FlyKitesRobot:
         self.mode = "spread"
         self.rejoin_task = role.task_id
         self.linger_until = self.now + 1.5
-        if notice is not None and role.index >= 1:
-            self.forward_notice = notice
-            self.forward_to = role.chain[role.index - 1]
-            self.forward_until = self.now + 3.0
+        if notice is not None:
+            self._pass_down(notice, role)
         self.log.add(self.now, "task_released", task_id=role.task_id)
         change = None
         if notice is not None:
@@ -693,16 +689,24 @@ class FlyKitesRobot:
         """The operator re-planned our chain (shorter links): take the new
         anchor and pass the notice on toward the task robot."""
         for ra in notice.relays:
-            key = (ra.task_id, ra.robot)
-            if key not in self.relays or ra.stamp_s > self.relays[key].stamp_s:
-                self.relays[key] = ra
+            self._note_relay(ra)
         mine = next((ra for ra in notice.relays if ra.robot == self.name), None)
         if mine is None or mine.stamp_s <= self.role.stamp_s:
             return
         self._take_role(mine)
-        if mine.index >= 1:
+        self._pass_down(notice, mine)
+
+    def _note_relay(self, ra: RelayAssignment) -> None:
+        """Keep the newest relay assignment we know of for (task, robot)."""
+        key = (ra.task_id, ra.robot)
+        if key not in self.relays or ra.stamp_s > self.relays[key].stamp_s:
+            self.relays[key] = ra
+
+    def _pass_down(self, notice: ChainNotice, role: RelayAssignment) -> None:
+        """Forward ``notice`` to our neighbour toward the task robot for 3 s (relays only)."""
+        if role.index >= 1:
             self.forward_notice = notice
-            self.forward_to = mine.chain[mine.index - 1]
+            self.forward_to = role.chain[role.index - 1]
             self.forward_until = self.now + 3.0
 
     def _nearest_reachable(self, target: Point, within_m: float = 2.0) -> Optional[Point]:

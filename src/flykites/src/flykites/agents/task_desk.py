@@ -278,25 +278,27 @@ class TaskDesk:
                 if rec.robot in lost and rec.chains_failed >= 1:
                     self._unservable(rec, f"the task robot {rec.robot} was lost")
                     rec.robot_lost_s = self.op.now
-                elif rec.robot in lost:
-                    # The first chain that never came up: the decision may
-                    # not have reached i_k (lost messages), so plan it once
-                    # more before giving the task up.
-                    rec.chains_failed += 1
-                    rec.status = "confirmed"
-                    self.op.log.add(self.op.now, "task_replanned", task_id=rec.task_id,
-                                    lost=sorted(lost & set(rec.chain)))
                 else:
+                    if rec.robot in lost:
+                        # The first chain that never came up: the decision may
+                        # not have reached i_k (lost messages), so plan it
+                        # once more before giving the task up.
+                        rec.chains_failed += 1
                     rec.status = "confirmed"
                     self.op.log.add(self.op.now, "task_replanned", task_id=rec.task_id,
                                     lost=sorted(lost & set(rec.chain)))
-                for name in rec.chain:
-                    if self.busy.get(name) == rec.task_id:
-                        self.busy.pop(name, None)
+                self._free_chain(rec)
         for name in lost:
             if name in self.ring:
                 self.dropped[name] = self.op.now
         self.ring = [n for n in self.ring if n not in lost]
+
+    def _free_chain(self, rec: TaskRecord) -> List[str]:
+        """Free the robots still busy with ``rec``'s chain; returns them in chain order."""
+        freed = [n for n in rec.chain if self.busy.get(n) == rec.task_id]
+        for name in freed:
+            self.busy.pop(name, None)
+        return freed
 
     def member_back(self, name: str) -> None:
         """Robot ``name``, of a chain that never came up, reached the operator
@@ -311,9 +313,7 @@ class TaskDesk:
         if st.stamp_s <= rec.assigned_s + RELAY_GIVE_UP_T_H * op.config.return_latency_s:
             return
         rec.status = "confirmed"
-        for member in rec.chain:
-            if self.busy.get(member) == rec.task_id:
-                self.busy.pop(member, None)
+        self._free_chain(rec)
         op.log.add(op.now, "task_replanned", task_id=rec.task_id, gave_up=[name])
 
     def _walk_back_if_unheard(self) -> None:
@@ -331,9 +331,7 @@ class TaskDesk:
             back = rec.op_from
             rec.op_from = rec.op_target = None
             rec.status = "confirmed"
-            for name in rec.chain:
-                if self.busy.get(name) == rec.task_id:
-                    self.busy.pop(name, None)
+            self._free_chain(rec)
             op.set_target(back)
             op.log.add(op.now, "operator_walk_back", task_id=rec.task_id, target=back)
             return
@@ -475,9 +473,9 @@ class TaskDesk:
         waits, like every walk of the operator, for a ``messenger`` on the
         ring, which takes the new place to the fleet (unless the ring is
         empty); a shorter one is made at once (a robot coming home still
-        finds the operator).  No chain may
-        stand besides this one (walking away would break it).  The new roles
-        travel down the chain in a "replan" notice."""
+        finds the operator).  No chain may stand besides this one (walking
+        away would break it).  The new roles travel down the chain in a
+        "replan" notice."""
         # Free to walk: a ring messenger takes the new place along, or there
         # is no ring left whose robots would look for the operator.
         on_ring = (messenger is not None and messenger in self.ring) or not self.ring
@@ -794,9 +792,7 @@ class TaskDesk:
             rec.status = "done"
             rec.done_s = now
             op.log.add(now, "task_done", task_id=rec.task_id)
-        released = [n for n in rec.chain if self.busy.get(n) == rec.task_id]
-        for name in released:
-            self.busy.pop(name, None)
+        released = self._free_chain(rec)
         new_roles: Tuple[RelayAssignment, ...] = ()
         if self.options.direct_transition and status == "done":
             new_roles = self._direct_transition(released)
