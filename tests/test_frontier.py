@@ -190,3 +190,25 @@ def test_find_frontiers_is_deterministic():
     firsts = [tuple(f.cells[0]) for f in a]
     assert firsts == sorted(firsts)
     check_goals(a, nav)
+
+
+def test_goal_prefers_the_largest_lattice_component():
+    # A pocket above a wall with a 2-cell gap: the pocket's lattice node is
+    # nearest the frontier but cut off; a main-room node sees the frontier
+    # through the gap and is the goal, so the piece gets explored.
+    m = np.full((80, 80), -1, dtype=np.int8)
+    m[0, :] = m[:41, 0] = m[:41, 79] = 100
+    m[1:40, 1:79] = 0                  # main room
+    m[40, 1:79] = 100
+    m[40, 39:41] = 0                   # the gap, narrower than the robot
+    m[41:45, 36] = m[41:45, 43] = 100
+    m[41:45, 37:43] = 0                # pocket; unknown above row 44
+    nav = nav_of(m)
+    pocket = nav.node_of_cell((43, 40))
+    assert pocket is not None and nav.component_size[pocket] == 1
+    main = nav.node_of_cell((37, 40))
+    assert nav.component_size[main] == nav.component_size.max() > 100
+    frontiers = find_frontiers(m, nav, RES, ORIGIN)
+    assert len(frontiers) == 1
+    assert frontiers[0].goal_node == main
+    assert nav.field((2.0, 2.0)).distance_to(frontiers[0].goal) < 10.0

@@ -73,6 +73,23 @@ def test_a_robot_that_misses_the_operator_twice_at_a_place_looks_for_it_elsewher
     assert r.operator.target == (15.0, 2.0)            # then the newest robot position
 
 
+def test_a_robot_looks_for_a_walking_operator_toward_the_task_it_walks_for():
+    from flykites.agents.packets import OperatorState, TaskNews
+    r = robot("robot_3", "robot_2", "robot_4")
+    r.operator = r.operator_heard = OperatorState((1.0, 1.0), (1.0, 1.0), 100.0)
+    r.here = (1.0, 1.0)
+    r.states["robot_5"] = RobotState("robot_5", (15.0, 2.0), 300.0, "spread")
+    r.tasks[2] = TaskNews(2, (12.0, 12.0), "robot_7", 1.0, "confirmed", stamp_s=200.0)
+    r.tasks[3] = TaskNews(3, (5.0, 15.0), "robot_8", 1.0, "done", stamp_s=250.0)
+    r._search_operator()
+    r._search_operator()
+    assert r.operator.target == (12.0, 12.0)           # the operator may walk toward p_2, not p_3 (done)
+    r.here = (12.0, 12.0)
+    r._search_operator()
+    r._search_operator()
+    assert r.operator.target == (15.0, 2.0)
+
+
 def test_a_relay_whose_anchor_it_cannot_reach_holds_the_nearest_place_it_can():
     """An anchor planned on the operator's map may lie beyond a wall on the relay's own map."""
     from flykites.agents.interface import NavigateTo, Pose

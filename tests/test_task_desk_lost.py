@@ -103,3 +103,31 @@ def test_an_operator_nobody_reaches_after_walking_for_a_chain_walks_back():
     op.desk._walk_back_if_unheard()
     assert rec.status == "confirmed" and op.target == (1.0, 1.0) and not op.desk.busy
     assert any(e.kind == "operator_walk_back" for e in op.log.drain())
+
+
+def test_an_operator_left_alone_after_its_chain_was_planned_again_walks_back():
+    # The chain it walked for was given up ("confirmed" again) and nobody
+    # knows where the operator stands now: it still walks back.
+    from flykites.agents.task_desk import WALK_BACK_T_H
+    op = operator_at(0.0)
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    rec = op.desk.tasks[7]
+    rec.status, rec.assigned_s = "confirmed", 100.0
+    rec.op_from = (1.0, 1.0)
+    op.returns["robot_4"] = 150.0
+    op.now = 150.0 + 0.9 * WALK_BACK_T_H * op.config.return_latency_s
+    op.desk._walk_back_if_unheard()
+    assert rec.op_from == (1.0, 1.0)
+    op.now = 150.0 + 1.01 * WALK_BACK_T_H * op.config.return_latency_s
+    op.desk._walk_back_if_unheard()
+    assert op.target == (1.0, 1.0) and rec.op_from is None and rec.status == "confirmed"
+
+
+def test_the_walk_origin_clears_when_the_chain_is_up():
+    op = operator_at(0.0)
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    rec = op.desk.tasks[7]
+    rec.op_from = (1.0, 1.0)                # walked once already
+    rec.status = "assigned"
+    op.desk.on_ping(7, 0.0)
+    assert rec.status == "active" and rec.op_from is None

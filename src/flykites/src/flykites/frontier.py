@@ -156,7 +156,8 @@ def find_frontiers(map_data: np.ndarray, nav: NavGraph, resolution: float, origi
         with no reachable goal node are dropped.  The goal is the node nearest
         the piece's centroid among the candidate nodes (the ``goal_candidates``
         nearest nodes within ``goal_radius_m`` of each sampled cell) that see
-        that cell along a straight line of known free cells.
+        that cell along a straight line of known free cells, taken from the
+        largest connected component of ``nav`` that holds any candidate.
     """
     data = np.asarray(map_data)
     fc = frontier_cells(data)
@@ -203,7 +204,11 @@ def find_frontiers(map_data: np.ndarray, nav: NavGraph, resolution: float, origi
     pair_piece = piece[cell_of_pair]
     d_centroid = np.hypot(nav.node_points[node_of_pair, 0] - cx[pair_piece],
                           nav.node_points[node_of_pair, 1] - cy[pair_piece])
-    order = np.lexsort((node_of_pair, d_centroid, pair_piece))
+    # Nodes of the largest lattice component first: a goal on an island the
+    # lattice cut off (a thin diagonal passage at a half-seen door) is never
+    # reached, and the piece would stay unexplored for good.
+    island = -nav.component_size[node_of_pair]
+    order = np.lexsort((node_of_pair, d_centroid, island, pair_piece))
     sorted_piece = pair_piece[order]
     first = np.ones(order.size, dtype=bool)
     first[1:] = sorted_piece[1:] != sorted_piece[:-1]

@@ -291,6 +291,7 @@ class NavGraph:
         # same points (the robot standing still, frontier goals) are snapped again and again
         self._snaps: Dict[Tuple[float, float, float], Tuple[int, float]] = {}
         self._tree = None
+        self._component_size: Optional[np.ndarray] = None
         self._build()
         per_field = 12 * max(self.n_nodes, 1)       # float64 distances + int32 predecessors
         self.cache_size = max(1, min(int(cache_size), int(cache_mb * 2 ** 20) // per_field))
@@ -365,6 +366,20 @@ class NavGraph:
             from scipy.spatial import cKDTree
             self._tree = cKDTree(self.node_points, balanced_tree=False, compact_nodes=False)
         return self._tree
+
+    @property
+    def component_size(self) -> np.ndarray:
+        """int64 (n,): the number of nodes in each node's connected component
+        (computed on first use).  The lattice can cut a thin diagonal passage
+        that the fine grid still has, leaving small islands of nodes."""
+        if self._component_size is None:
+            from scipy.sparse.csgraph import connected_components
+            if self.n_nodes == 0:
+                self._component_size = np.zeros(0, dtype=np.int64)
+            else:
+                _, labels = connected_components(self.graph, directed=False)
+                self._component_size = np.bincount(labels)[labels].astype(np.int64)
+        return self._component_size
 
     def node_of_cell(self, cell: Tuple[int, int]) -> Optional[int]:
         """The node id sitting exactly on fine cell (row, col), or None."""

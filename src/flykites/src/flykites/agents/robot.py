@@ -402,7 +402,8 @@ class FlyKitesRobot:
         place the robot waits there as before; the second time it looks for
         the operator where the fleet was last heard of: the end of the newest
         relay chain we know (the operator stands next to its last relay),
-        else the newest robot position, skipping places already searched.
+        else the place of a task it may walk to, else the newest robot
+        position, skipping places already searched.
         The guess keeps the old stamp, so any real news of the operator
         replaces it."""
         far = self.config.link_range_m
@@ -417,9 +418,13 @@ class FlyKitesRobot:
         ends = [(ra.stamp_s, ra.anchor) for ra in self.relays.values()
                 if ra.index >= 1 and ra.index == len(ra.chain) - 1 and ra.task_id not in self.finished_tasks]
         seen = [(st.stamp_s, st.point) for st in self.states.values() if st.name != self.name]
+        # The operator walks toward p_k along the relay topology (III-B3): on
+        # the way to a task it asked for we pass it.
+        asked = [(n.stamp_s, n.point) for n in self.tasks.values()
+                 if n.status in ("received", "confirmed") and n.task_id not in self.finished_tasks]
         # News younger than our news of the operator first: it tells where
         # the operator may have gone.
-        newer = [[sp for sp in group if sp[0] > self.operator_heard.stamp_s] for group in (ends, seen)]
+        newer = [[sp for sp in group if sp[0] > self.operator_heard.stamp_s] for group in (ends, asked, seen)]
         heard = [(self.operator_heard.stamp_s, self.operator_heard.target)]
         for _ in range(2):
             for group in newer + [seen, heard]:

@@ -188,6 +188,7 @@ class TaskDesk:
         if rec.ping_since is None:
             rec.ping_since = now
             rec.status = "active"
+            rec.op_from = None        # the chain reached the operator: its place is known
             self.op.log.add(now, "task_chain_up", task_id=task_id)
         elif origin_s is not None and origin_s - rec.last_origin > 1.5 * self.op.config.dt_s:
             rec.ping_gaps += 1
@@ -324,14 +325,17 @@ class TaskDesk:
         op = self.op
         heard = max(list(op.returns.values()) + [r.last_ping for r in self.tasks.values()] + [-math.inf])
         for rec in self._by_priority():
-            if rec.status != "assigned" or rec.op_from is None:
+            # A chain planned again after the walk ("confirmed") keeps the
+            # walk's origin: with nobody coming, no new chain forms there.
+            if rec.status not in ("assigned", "confirmed") or rec.op_from is None:
                 continue
             if op.now - max(heard, rec.assigned_s) <= WALK_BACK_T_H * op.config.return_latency_s:
                 continue
             back = rec.op_from
             rec.op_from = rec.op_target = None
-            rec.status = "confirmed"
-            self._free_chain(rec)
+            if rec.status == "assigned":
+                rec.status = "confirmed"
+                self._free_chain(rec)
             op.set_target(back)
             op.log.add(op.now, "operator_walk_back", task_id=rec.task_id, target=back)
             return
@@ -640,7 +644,8 @@ class TaskDesk:
         rec.status = "assigned"
         rec.op_target = op_target
         rec.assigned_s = now
-        rec.op_from = op.here if op_target is not None else None
+        if op_target is not None and rec.op_from is None:
+            rec.op_from = op.here     # kept through re-plans: where the fleet last knew the operator
         for name in chain:
             self.busy[name] = rec.task_id
         self._repair_ring(list(chain), rec.task_id)   # robots already off the ring are skipped
