@@ -93,7 +93,7 @@ def test_an_operator_nobody_reaches_after_walking_for_a_chain_walks_back():
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
     rec = op.desk.tasks[7]
     rec.status, rec.chain, rec.assigned_s = "assigned", ("robot_2", "robot_3"), 100.0
-    rec.op_from, rec.op_target = (1.0, 1.0), (4.0, 2.0)
+    rec.op_from, rec.op_target, rec.walk_s = (1.0, 1.0), (4.0, 2.0), 100.0
     op.desk.busy.update({"robot_2": 7, "robot_3": 7})
     op.returns["robot_4"] = 90.0                       # the last robot that reached the operator
     op.now = 100.0 + 0.5 * WALK_BACK_T_H * op.config.return_latency_s
@@ -113,14 +113,28 @@ def test_an_operator_left_alone_after_its_chain_was_planned_again_walks_back():
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
     rec = op.desk.tasks[7]
     rec.status, rec.assigned_s = "confirmed", 100.0
-    rec.op_from = (1.0, 1.0)
-    op.returns["robot_4"] = 150.0
-    op.now = 150.0 + 0.9 * WALK_BACK_T_H * op.config.return_latency_s
+    rec.op_from, rec.walk_s = (1.0, 1.0), 100.0
+    op.returns["robot_4"] = 110.0                      # the messenger that took the decision
+    op.now = 110.0 + 0.9 * WALK_BACK_T_H * op.config.return_latency_s
     op.desk._walk_back_if_unheard()
     assert rec.op_from == (1.0, 1.0)
-    op.now = 150.0 + 1.01 * WALK_BACK_T_H * op.config.return_latency_s
+    op.now = 110.0 + 1.01 * WALK_BACK_T_H * op.config.return_latency_s
     op.desk._walk_back_if_unheard()
     assert op.target == (1.0, 1.0) and rec.op_from is None and rec.status == "confirmed"
+
+
+def test_an_operator_a_robot_reached_after_its_walk_stays_however_long_the_next_one_takes():
+    from flykites.agents.task_desk import WALK_BACK_T_H
+    op = operator_at(0.0)
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    rec = op.desk.tasks[7]
+    rec.status, rec.chain, rec.assigned_s = "assigned", ("robot_2", "robot_3"), 100.0
+    rec.op_from, rec.op_target, rec.walk_s = (1.0, 1.0), (4.0, 2.0), 100.0
+    op.target = (4.0, 2.0)
+    op.returns["robot_4"] = 300.0                      # it knows the new place and spreads it
+    op.now = 300.0 + 2.0 * WALK_BACK_T_H * op.config.return_latency_s
+    op.desk._walk_back_if_unheard()
+    assert rec.status == "assigned" and op.target == (4.0, 2.0) and rec.op_from is None
 
 
 def test_the_walk_origin_clears_when_the_chain_is_up():

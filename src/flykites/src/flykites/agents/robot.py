@@ -824,16 +824,17 @@ class FlyKitesRobot:
     def _move(self, obs: Observation, actions: List) -> None:
         now = self.now
         ev = self.next_event()
-        if ev is None and self.role is None and not self.finished:
-            if len(self.setup.robots) == 1:
+        if ev is None and self.role is None:
+            if len(self.setup.robots) == 1 and not self.finished:
                 # Alone (no ring neighbour): explore and return every T_h (eq. 6).
                 due = max(now, self.returns.get(self.name, 0.0) + self.config.return_latency_s)
                 self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), due,
                                            task_id=SCHEDULED_RETURN))
                 ev = self.next_event()
             elif distance(self.here, self._operator_point()) > self.config.link_range_m:
-                # No confirmed event left (our ring neighbours left): go home,
-                # the operator re-inserts us into the ring.
+                # No confirmed event left (our ring neighbours left, or
+                # exploration is over and a restarted ring's meeting was
+                # missed): go home, the operator re-inserts us into the ring.
                 self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
                 self.log.add(now, "orphan_return")
                 ev = self.next_event()

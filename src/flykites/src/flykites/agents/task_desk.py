@@ -50,6 +50,7 @@ PING_TIMEOUT_S = 1.6      # a gap in the chain's heartbeat longer than this is a
 LINK_MARGIN = 0.95        # anchors are placed within 95 % of the link range
 TIGHT_LINK_MARGIN = 0.7   # ... and within 70 % once the chain has dropped pings (flaky links)
 WALK_BACK_T_H = 8.0       # an operator nobody reached for this many T_h after walking for a chain walks back
+WALK_KNOWN_S = 30.0       # ... unless a robot reached it this long after the walk began (the messenger has left)
 
 
 @dataclass
@@ -80,6 +81,7 @@ class TaskRecord:
     tighten_retry_s: float = -math.inf
     robot_lost_s: Optional[float] = None   # given up at this time because i_k was presumed lost
     op_from: Optional[Point] = None        # where the operator stood before it walked for this task
+    walk_s: float = -math.inf              # when that walk began
     chains_failed: int = 0                 # chains given up because i_k was silent
     assigned_s: float = -1.0
 
@@ -318,16 +320,22 @@ class TaskDesk:
         op.log.add(op.now, "task_replanned", task_id=rec.task_id, gave_up=[name])
 
     def _walk_back_if_unheard(self) -> None:
-        """The operator walked for a chain that never came up and nobody has
-        reached it for WALK_BACK_T_H x T_h: the decision (and the operator's
-        new place) did not get through to the fleet (not in the paper).  It
-        walks back to where the fleet last knew it and plans the task again."""
+        """The operator walked for a chain that never came up and no robot
+        has reached it since, for WALK_BACK_T_H x T_h: the decision (and the
+        operator's new place) did not get through to the fleet (not in the
+        paper).  It walks back to where the fleet last knew it and plans the
+        task again.  A robot that reached it after the walk began knows (and
+        spreads) the new place: then it stays, however long the next
+        messenger takes."""
         op = self.op
         heard = max(list(op.returns.values()) + [r.last_ping for r in self.tasks.values()] + [-math.inf])
         for rec in self._by_priority():
             # A chain planned again after the walk ("confirmed") keeps the
             # walk's origin: with nobody coming, no new chain forms there.
             if rec.status not in ("assigned", "confirmed") or rec.op_from is None:
+                continue
+            if heard > rec.walk_s + WALK_KNOWN_S:
+                rec.op_from = None
                 continue
             if op.now - max(heard, rec.assigned_s) <= WALK_BACK_T_H * op.config.return_latency_s:
                 continue
@@ -646,6 +654,7 @@ class TaskDesk:
         rec.assigned_s = now
         if op_target is not None and rec.op_from is None:
             rec.op_from = op.here     # kept through re-plans: where the fleet last knew the operator
+            rec.walk_s = now
         for name in chain:
             self.busy[name] = rec.task_id
         self._repair_ring(list(chain), rec.task_id)   # robots already off the ring are skipped
