@@ -125,3 +125,25 @@ def test_a_chain_member_that_never_gets_to_its_place_goes_home():
     assert r.role is None                                      # not the role it gave up ...
     r._take_role(RelayAssignment(4, "robot_3", (1.5, 1.0), 1, ("robot_7", "robot_3"), 900.0))
     assert r.role is not None                                  # ... but a new one for the same task
+
+
+def test_a_task_robot_nobody_comes_to_link_goes_home_and_one_linked_stays():
+    from flykites.agents.interface import Pose
+    from flykites.agents.packets import ChainPing, RelayAssignment
+    from flykites.agents.robot import RELAY_GIVE_UP_T_H
+    limit = RELAY_GIVE_UP_T_H * Config().return_latency_s
+    for linked in (False, True):
+        r = robot("robot_7", "robot_2", "robot_4")
+        r.here, r.now = (1.5, 1.0), 10.0
+        r._take_role(RelayAssignment(4, "robot_7", (1.5, 1.0), 0, ("robot_7", "robot_3"), 9.0))
+        obs = SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.5, 1.0, 0.0),
+                              neighbours=frozenset({"robot_3"} if linked else ()))
+        actions = []
+        r._relay_move(obs, actions)
+        assert r.mode == "task"                                 # at p_k, pinging up the chain
+        assert any(isinstance(a.packet.body, ChainPing) for a in actions)
+        r.now = 10.0 + limit + 1.0
+        r._relay_move(obs, [])
+        assert (r.role is not None) == linked
+        if not linked:
+            assert r.mode == "spread" and [e.kind for e in r.plan] == ["return"]

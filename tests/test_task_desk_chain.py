@@ -81,3 +81,26 @@ def test_a_silent_chain_breaks_and_is_re_planned_on_the_spot_when_the_walk_is_sh
     notices = op.desk.pending_notices()
     assert notices and notices[0][0] == "robot_3" and notices[0][1].status == "replan"
     assert {ra.robot for ra in notices[0][1].relays} == {"robot_2", "robot_3"}
+
+
+def other_chain(op: FlyKitesOperator, top: "tuple[float, float]") -> TaskRecord:
+    """A second chain, assigned, whose last relay stands at ``top``."""
+    op.desk.on_news(TaskNews(8, (0.5, 4.5), "robot_1", 1.0, "discovered", stamp_s=0.0))
+    other = op.desk.tasks[8]
+    other.status, other.chain, other.anchors = "assigned", ("robot_1",), [top]
+    return other
+
+
+def test_a_walk_to_tighten_a_chain_keeps_another_chain_linked():
+    for top, walks in (((2.0, 2.5), True), ((8.0, 4.5), False)):
+        op, rec = standing_chain()
+        other_chain(op, top)
+        dt = op.config.dt_s
+        ping_steps(op, [100.0 + k * dt for k in range(4)])
+        op.now += 2.0
+        op.knowledge.data[:, :] = 0
+        op.desk.tick()
+        tightened = [e for e in op.log.drain() if e.kind == "task_chain_tightened"]
+        # (2.0, 2.5) stays in link of the new place (about (2.3, 1.0)); (8.0, 4.5) would not
+        assert bool(tightened) == walks, top
+        assert rec.tighten != walks

@@ -68,14 +68,13 @@ def test_a_task_given_up_for_its_lost_robot_reopens_when_the_robot_is_heard_of()
     rec.status, rec.chain = "assigned", ("robot_2", "robot_3")
     rec.roles = {"robot_2": RelayAssignment(7, "robot_2", (3.0, 3.0), 0, rec.chain, 0.0)}
     op.desk.busy.update({"robot_2": 7, "robot_3": 7})
+    op.now = 15.0 * op.config.return_latency_s
+    op.desk._replan_broken()
+    assert rec.status == "assigned"                    # a transition may take long
     op.now = 20.0 * op.config.return_latency_s        # silent past the chain's limit (16 T_h)
     op.desk._replan_broken()
-    assert rec.status == "confirmed"                   # the first chain failed: planned once more
-    rec.status, rec.roles = "assigned", {"robot_2": RelayAssignment(7, "robot_2", (3.0, 3.0), 0, rec.chain, op.now)}
-    op.desk.busy.update({"robot_2": 7, "robot_3": 7})
-    op.now += 20.0 * op.config.return_latency_s        # and that one never came up either
-    op.desk._replan_broken()
     assert rec.status == "unservable" and op.desk.unservable_reason(7).startswith("the task robot robot_2")
+    assert not op.desk.busy                            # its chain is free for other tasks
     engine = SimpleNamespace(agents={"operator": op})
     monitor = TaskMonitor([TaskSpec(7, (3.0, 3.0), 1.0, 30.0)], None, op.config)
     assert monitor.all_finished(engine)                # the mission could end without it ...

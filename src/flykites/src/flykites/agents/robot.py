@@ -781,7 +781,15 @@ class FlyKitesRobot:
             self._give_up_role()
             return
         if role.index == 0:
-            actions.append(Send(Packet(self.name, self._up_neighbour(role), ChainPing(role.task_id, self.now))))
+            up = self._up_neighbour(role)
+            if up in obs.neighbours:
+                self.chain_heard_s = self.now
+            elif self.now - self.chain_heard_s > RELAY_GIVE_UP_T_H * self.config.return_latency_s:
+                # Nobody came to link us for that long: the decision did not
+                # reach the others (or one died); go home and ask again.
+                self._give_up_role()
+                return
+            actions.append(Send(Packet(self.name, up, ChainPing(role.task_id, self.now))))
 
     def _reachable(self, frontiers, nav):
         """Frontiers whose goal can be reached from here on our map: the

@@ -82,7 +82,6 @@ class TaskRecord:
     robot_lost_s: Optional[float] = None   # given up at this time because i_k was presumed lost
     op_from: Optional[Point] = None        # where the operator stood before it walked for this task
     walk_s: float = -math.inf              # when that walk began
-    chains_failed: int = 0                 # chains given up because i_k was silent
     assigned_s: float = -1.0
 
     def news(self, now: float) -> TaskNews:
@@ -278,15 +277,15 @@ class TaskDesk:
                 self._unservable(rec, f"the task robot {rec.robot} was lost")
                 rec.robot_lost_s = self.op.now
             if rec.status == "assigned" and lost & set(rec.chain):
-                if rec.robot in lost and rec.chains_failed >= 1:
+                if rec.robot in lost:
+                    # Its chain never came up and nobody heard of i_k: give
+                    # the task up now (freeing the chain for other tasks).  An
+                    # i_k that was only waiting at p_k for a chain whose
+                    # decision never reached the others gives up too and
+                    # comes home: then the task reopens (_reopen_heard).
                     self._unservable(rec, f"the task robot {rec.robot} was lost")
                     rec.robot_lost_s = self.op.now
                 else:
-                    if rec.robot in lost:
-                        # The first chain that never came up: the decision may
-                        # not have reached i_k (lost messages), so plan it
-                        # once more before giving the task up.
-                        rec.chains_failed += 1
                     rec.status = "confirmed"
                     self.op.log.add(self.op.now, "task_replanned", task_id=rec.task_id,
                                     lost=sorted(lost & set(rec.chain)))
@@ -485,9 +484,10 @@ class TaskDesk:
         waits, like every walk of the operator, for a ``messenger`` on the
         ring, which takes the new place to the fleet (unless the ring is
         empty); a shorter one is made at once (a robot coming home still
-        finds the operator).  No chain may stand besides this one (walking
-        away would break it).  The new roles travel down the chain in a
-        "replan" notice."""
+        finds the operator).  Another chain standing stays linked: the walk
+        waits while it would take the operator out of link of that chain's
+        last relay.  The new roles travel down the chain in a "replan"
+        notice."""
         # Free to walk: a ring messenger takes the new place along, or there
         # is no ring left whose robots would look for the operator.
         on_ring = (messenger is not None and messenger in self.ring) or not self.ring
@@ -497,8 +497,7 @@ class TaskDesk:
                 continue
             if not on_ring and now < rec.tighten_retry_s:
                 continue
-            if any(r is not rec and r.status in ("assigned", "active") for r in self.tasks.values()):
-                continue
+            others = [r for r in self.tasks.values() if r is not rec and r.status in ("assigned", "active")]
             topo = self._topology(rec, fresh_map=True, margin=TIGHT_LINK_MARGIN)
             relays = list(rec.chain[1:])
             if topo is None:
@@ -515,12 +514,19 @@ class TaskDesk:
             if walk:
                 topo = topology_with_operator_at(topo, m)
                 linked, _ = self._linked_on_map()
-                if not on_ring and not linked(self.op.here, topo.operator):
+                # Walking away from another chain's last relay would break it.
+                if not on_ring and not linked(self.op.here, topo.operator) or \
+                        not all(linked(topo.operator, self._chain_top(r)) for r in others):
                     rec.tighten_retry_s = now + 10.0
                     continue
             rec.tighten = False
             rec.link_margin = TIGHT_LINK_MARGIN
             self._replan_roles(rec, topo, walk)
+
+    @staticmethod
+    def _chain_top(rec: TaskRecord) -> Point:
+        """The place of ``rec``'s chain member next to the operator."""
+        return tuple(rec.anchors[-1]) if rec.anchors else rec.point
 
     def _replan_roles(self, rec: TaskRecord, topo: RelayTopology, walk: bool) -> None:
         """New anchors for the robots of ``rec``'s chain, in chain order from
@@ -580,6 +586,10 @@ class TaskDesk:
             return False          # the task robot serves another task right now
         available = len(free)
         standing = any(r.status in ("assigned", "active") for r in self.tasks.values())
+        if standing and math.hypot(op.here[0] - op.target[0], op.here[1] - op.target[1]) > 0.5:
+            # The operator is walking for a chain: a chain planned from where
+            # it stands now would lose its link when it arrives.
+            return False
         op_target: Optional[Point] = None
         if not self.options.chains:
             # op-dm: no chain; the operator walks until it links the task robot.
