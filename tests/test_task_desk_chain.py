@@ -104,3 +104,29 @@ def test_a_walk_to_tighten_a_chain_keeps_another_chain_linked():
         # (2.0, 2.5) stays in link of the new place (about (2.3, 1.0)); (8.0, 4.5) would not
         assert bool(tightened) == walks, top
         assert rec.tighten != walks
+
+
+def test_direct_transition_walks_the_operator_when_the_released_robots_are_too_few():
+    for task_robot, direct in (("robot_2", True), ("robot_1", False)):
+        op, rec = standing_chain()
+        op.knowledge.data[:, :] = 0
+        op.desk.busy.update({"robot_2": 7, "robot_3": 7})
+        if not direct:
+            op.desk.busy["robot_2"] = 9         # robot_2 went on to another role: robot_3 alone is released
+        rec.status = "active"
+        # The next task, 11 m away: two relays from here, one released robot
+        # besides its task robot.
+        op.desk.on_news(TaskNews(8, (11.5, 4.0), task_robot, 1.0, "discovered", stamp_s=0.0))
+        nxt = op.desk.tasks[8]
+        nxt.status = "confirmed"
+        op.desk._finish(rec, "done")
+        if direct:
+            assert nxt.status == "assigned" and nxt.chain == ("robot_2", "robot_3")
+            assert op.target != (1.0, 1.0) and nxt.op_target == op.target and nxt.op_from == (1.0, 1.0)
+            assert math.dist(op.target, nxt.anchors[-1]) <= op.config.link_range_m
+            assert {ra.robot for ra in rec.notice.relays} == {"robot_2", "robot_3"}
+            assert any(e.kind == "direct_transition" for e in op.log.drain())
+        else:
+            # i_k is out in the ring: walking away would leave it (and the
+            # ring) with no news of the operator's new place.
+            assert nxt.status == "confirmed" and op.target == (1.0, 1.0) and not rec.notice.relays

@@ -826,8 +826,10 @@ class TaskDesk:
         rec.notice_until = now + 5.0
 
     def _direct_transition(self, released: List[str]) -> Tuple[RelayAssignment, ...]:
-        """Relay robots go straight to the next queued task (Alg. 1, III-D)."""
-        for rec in [r for r in self._by_priority() if r.status == "confirmed"]:
+        """Relay robots go straight to the next queued task (Alg. 1, III-D):
+        the most urgent confirmed one only (serving a later one first would
+        keep the robots, and the operator, from the one that waits longest)."""
+        for rec in [r for r in self._by_priority() if r.status == "confirmed"][:1]:
             if self._assign_direct(rec, released):
                 self.op.log.add(self.op.now, "direct_transition", task_id=rec.task_id)
                 return tuple(rec.roles[n] for n in rec.chain if n in released)
@@ -859,17 +861,33 @@ class TaskDesk:
         return None
 
     def _assign_direct(self, rec: TaskRecord, released: List[str]) -> bool:
-        """Serve ``rec`` with the robots just released from a chain."""
+        """Serve ``rec`` with the robots just released from a chain.
+
+        When they are too few from here, the operator walks along the new
+        topology until they suffice (III-B3 (I)), but only if i_k is one of
+        them and no other chain stands: the decision and the operator's new
+        place then reach every robot that needs them through the chain's
+        notice, without a ring messenger (robots coming home look for the
+        operator toward p_k, where it walks)."""
         topo = self._topology(rec, fresh_map=False)
-        if topo is None:
+        if topo is None or rec.robot in self.busy:
             return False
         candidates = [n for n in released if n != rec.robot]
-        if topo.n_relays > len(candidates) or rec.robot in self.busy:
-            return False
+        op_target: Optional[Point] = None
+        if topo.n_relays > len(candidates):
+            if not (self.options.operator_moves and self.options.chains) or rec.robot not in released:
+                return False
+            if any(r is not rec and r.status in ("assigned", "active") for r in self.tasks.values()):
+                return False
+            m = operator_advance(topo, len(candidates))
+            op_target = topo.anchor(m)
+            topo = topology_with_operator_at(topo, m)
+            if topo.n_relays > len(candidates):
+                return False
         roles = self._assign_roles(rec, candidates, topo.anchors)
         if roles is None:
             return False
-        self._commit(rec, roles, topo, None)
+        self._commit(rec, roles, topo, op_target)
         return True
 
     def _reinsert(self, rec: TaskRecord, released: List[str]) -> List[RingChange]:
