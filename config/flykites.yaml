@@ -27,6 +27,7 @@ flykites:
   min_meeting_gap_s: 20.0    # shortest time between two meetings of a pair [s]
   meeting_wait_s: 40.0       # wait limit for a partner that does not come [s]
   nav_slack: 1.15            # safety factor on travel-time estimates [-]
+  nav_cache_fleet_mb: 256.0  # cached distance fields of the whole fleet [MiB]; each robot keeps min(8, this / N)
   # operator and tasks
   operator_interaction_s: 10.0   # T2: scripted operator's time to confirm a task [s]
   max_relay_fraction: 0.5    # the operator walks along a chain that would take more than this share of the free robots [-]

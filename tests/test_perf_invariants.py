@@ -199,3 +199,21 @@ def test_traversable_unchanged_by_the_graph():
     m = random_map(5, 50, 50)
     nav = NavGraph(m, RES, ORIGIN, radius_m=0.25, stride=3)
     np.testing.assert_array_equal(nav.trav, traversable(m, 2.5))
+
+
+def test_a_large_fleet_shares_a_fleet_wide_field_cache_budget():
+    """Each agent's cache of distance fields gets its share of
+    ``nav_cache_fleet_mb`` (at most NavGraph's 8 MiB); paths are the same."""
+    m = np.zeros((300, 300), dtype=np.int8)
+    nodes = NavGraph(m, RES, ORIGIN, 0.15, 3).n_nodes
+    per_field = 12 * nodes
+    sizes = {}
+    for n in (8, 100):
+        setup = MissionSetup(grid_shape=m.shape, resolution=RES, origin=ORIGIN,
+                             robots=tuple(f"robot_{i}" for i in range(1, n + 1)), start=(1.0, 1.0))
+        k = MapKnowledge(setup, Config(nav_cache_fleet_mb=64.0), data=m.copy())
+        nav = k.nav(0.0)
+        sizes[n] = nav.cache_size
+        assert nav.distance((1.0, 1.0), (25.0, 20.0)) == NavGraph(m, RES, ORIGIN, 0.15, 3).distance((1.0, 1.0), (25.0, 20.0))
+    assert sizes[8] == min(32, int(8.0 * 2 ** 20) // per_field)
+    assert sizes[100] == max(1, int(0.64 * 2 ** 20) // per_field) < sizes[8]

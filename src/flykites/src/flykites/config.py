@@ -46,6 +46,8 @@ class Config:
     min_meeting_gap_s: float = 20.0      # shortest useful time between two meetings of a pair
     meeting_wait_s: float = 40.0         # wait limit for a partner that does not show up
     nav_slack: float = 1.15              # travel-time estimates are multiplied by this for safety
+    nav_cache_fleet_mb: float = 256.0    # cached distance fields of the whole fleet (MiB); each agent
+                                         # keeps at most min(8, this / N) (memory of large fleets)
 
     # --- operator and tasks ---
     operator_interaction_s: float = 10.0  # T2: scripted operator's time to confirm a task

@@ -98,8 +98,13 @@ class MapKnowledge:
         stale = self._nav is None or self._nav_version != self.version
         due = force or self._nav is None or now_s - self._nav_time >= self.min_rebuild_s
         if stale and due:
+            # Each agent's share of the fleet's distance-field budget, at most
+            # NavGraph's own 8 MiB: a 100-robot fleet would otherwise hold 800 MiB
+            # of cached fields.  Caching changes speed only, never a result.
+            share = self.config.nav_cache_fleet_mb / max(1, len(self.setup.robots))
             self._nav = NavGraph(self.data, self.setup.resolution, self.setup.origin,
-                                 self.config.robot_radius_m, self.config.plan_stride_cells)
+                                 self.config.robot_radius_m, self.config.plan_stride_cells,
+                                 cache_mb=min(8.0, share))
             self._nav_version = self.version
             self._nav_time = now_s
             self.graph_builds += 1
