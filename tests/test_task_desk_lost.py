@@ -86,14 +86,23 @@ def test_a_task_given_up_for_its_lost_robot_reopens_when_the_robot_is_heard_of()
     assert not monitor.all_finished(engine) and 7 not in monitor.unservable
 
 
-def test_an_operator_nobody_reaches_after_walking_for_a_chain_walks_back():
-    from flykites.agents.task_desk import WALK_BACK_T_H
+def walked_for_chain(status: str = "assigned"):
+    """An operator that walked at t = 100 s from (1, 1) toward (4, 2) for task 7's chain."""
     op = operator_at(0.0)
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
     rec = op.desk.tasks[7]
-    rec.status, rec.chain, rec.assigned_s = "assigned", ("robot_2", "robot_3"), 100.0
+    rec.status, rec.assigned_s = status, 100.0
     rec.op_from, rec.op_target, rec.walk_s = (1.0, 1.0), (4.0, 2.0), 100.0
-    op.desk.busy.update({"robot_2": 7, "robot_3": 7})
+    op.target = (4.0, 2.0)
+    if status == "assigned":
+        rec.chain = ("robot_2", "robot_3")
+        op.desk.busy.update({"robot_2": 7, "robot_3": 7})
+    return op, rec
+
+
+def test_an_operator_nobody_reaches_after_walking_for_a_chain_walks_back():
+    from flykites.agents.task_desk import WALK_BACK_T_H
+    op, rec = walked_for_chain()
     op.returns["robot_4"] = 90.0                       # the last robot that reached the operator
     op.now = 100.0 + 0.5 * WALK_BACK_T_H * op.config.return_latency_s
     op.desk._walk_back_if_unheard()
@@ -108,11 +117,7 @@ def test_an_operator_left_alone_after_its_chain_was_planned_again_walks_back():
     # The chain it walked for was given up ("confirmed" again) and nobody
     # knows where the operator stands now: it still walks back.
     from flykites.agents.task_desk import WALK_BACK_T_H
-    op = operator_at(0.0)
-    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
-    rec = op.desk.tasks[7]
-    rec.status, rec.assigned_s = "confirmed", 100.0
-    rec.op_from, rec.walk_s = (1.0, 1.0), 100.0
+    op, rec = walked_for_chain("confirmed")
     op.returns["robot_4"] = 110.0                      # the messenger that took the decision
     op.now = 110.0 + 0.9 * WALK_BACK_T_H * op.config.return_latency_s
     op.desk._walk_back_if_unheard()
@@ -124,12 +129,7 @@ def test_an_operator_left_alone_after_its_chain_was_planned_again_walks_back():
 
 def test_an_operator_a_robot_reached_after_its_walk_stays_however_long_the_next_one_takes():
     from flykites.agents.task_desk import WALK_BACK_T_H
-    op = operator_at(0.0)
-    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
-    rec = op.desk.tasks[7]
-    rec.status, rec.chain, rec.assigned_s = "assigned", ("robot_2", "robot_3"), 100.0
-    rec.op_from, rec.op_target, rec.walk_s = (1.0, 1.0), (4.0, 2.0), 100.0
-    op.target = (4.0, 2.0)
+    op, rec = walked_for_chain()
     op.returns["robot_4"] = 300.0                      # it knows the new place and spreads it
     op.now = 300.0 + 2.0 * WALK_BACK_T_H * op.config.return_latency_s
     op.desk._walk_back_if_unheard()
