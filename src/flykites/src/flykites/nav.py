@@ -21,7 +21,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra
 
 from .grid import FREE, OCCUPIED
 
@@ -373,7 +373,6 @@ class NavGraph:
         (computed on first use).  The lattice can cut a thin diagonal passage
         that the fine grid still has, leaving small islands of nodes."""
         if self._component_size is None:
-            from scipy.sparse.csgraph import connected_components
             if self.n_nodes == 0:
                 self._component_size = np.zeros(0, dtype=np.int64)
             else:

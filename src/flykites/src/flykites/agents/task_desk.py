@@ -515,7 +515,7 @@ class TaskDesk:
                 topo = topology_with_operator_at(topo, m)
                 linked, _ = self._linked_on_map()
                 # Walking away from another chain's last relay would break it.
-                if not on_ring and not linked(self.op.here, topo.operator) or \
+                if (not on_ring and not linked(self.op.here, topo.operator)) or \
                         not all(linked(topo.operator, self._chain_top(r)) for r in others):
                     rec.tighten_retry_s = now + 10.0
                     continue
