@@ -9,6 +9,8 @@ and may walk (III-B3):
   ``2 * operator_step_m``, it walks up to ``operator_step_m`` along its own
   map toward them.  Its new target is told to the messenger standing next
   to it, which spreads it (robots go to the newest target they know).
+  When the fleet is around it but every frontier lies beyond a round trip
+  of T_h, it walks toward the nearest frontier instead.
 
 The assistance-task side (confirm, set duration, declare done, relay
 assignment) lives in :class:`flykites.agents.task_desk.TaskDesk`, which the
@@ -175,6 +177,7 @@ class FlyKitesOperator:
             return
         centre = tuple(np.mean(np.array(pts, dtype=float), axis=0))
         if distance(centre, self.here) < self.config.operator_step_m:
+            self._follow_frontiers()
             return
         nav = self.knowledge.nav(self.now, force=True)
         field = nav.field(self.here)
@@ -187,6 +190,31 @@ class FlyKitesOperator:
         if not path:
             return
         self.set_target(_point_along(path, self.config.operator_step_m))
+
+    def _follow_frontiers(self) -> None:
+        """The fleet is around us but every frontier of our map lies beyond
+        a round trip of T_h (with the travel-time slack): the meeting plans
+        (eq. 5, meetings within t_ij + T^_h) then fit no frontier and the
+        robots only meet here again and again.  Walk up to
+        ``operator_step_m`` toward the nearest frontier (III-B3 (II), the
+        main exploration direction; not in the paper's words)."""
+        frontiers = self.knowledge.frontiers(self.now)
+        if not frontiers:
+            return
+        field = self.knowledge.nav(self.now).field(self.here)
+        if field is None:
+            return
+        d = field.distances_to(np.array([f.goal for f in frontiers], dtype=float))
+        if not np.isfinite(d).any():
+            return
+        c = self.config
+        round_trip_m = 0.5 * c.return_latency_s * c.robot_speed_mps / c.nav_slack
+        k = int(np.argmin(d))
+        if d[k] <= round_trip_m:
+            return
+        path = field.path_to(tuple(frontiers[k].goal))
+        if path:
+            self.set_target(_point_along(path, c.operator_step_m))
 
     def set_target(self, target: Point) -> bool:
         """Walk to ``target`` (the operator's "move" action; also the rviz goal)."""
