@@ -147,3 +147,23 @@ def test_a_task_robot_nobody_comes_to_link_goes_home_and_one_linked_stays():
         assert (r.role is not None) == linked
         if not linked:
             assert r.mode == "spread" and [e.kind for e in r.plan] == ["return"]
+
+
+def test_a_relay_that_learns_the_end_of_its_task_from_data_passes_it_down_the_chain():
+    """The end-of-task notice was lost; the operator's data says "done".
+    The relay rebuilds the notice (with the new roles) for the robot below it,
+    whether it rejoins the ring or takes its next role straight away."""
+    from flykites.agents.packets import DataExchange, RelayAssignment, TaskNews
+    chain = ("robot_7", "robot_3")
+    for next_role in (False, True):
+        r = robot("robot_3", "robot_2", "robot_4")
+        r.here, r.now = (1.0, 1.0), 50.0
+        r._take_role(RelayAssignment(4, "robot_3", (1.0, 1.0), 1, chain, 10.0))
+        done = TaskNews(4, (2.0, 1.0), "robot_7", 1.0, "done", stamp_s=49.0)
+        roles = (RelayAssignment(5, "robot_7", (3.0, 3.0), 0, chain, 49.0),
+                 RelayAssignment(5, "robot_3", (2.0, 3.0), 1, chain, 49.0)) if next_role else ()
+        r._absorb(DataExchange("operator", 49.5, tasks=(done,), relays=roles))
+        assert (r.role is not None and r.role.task_id == 5) == next_role
+        notice = r.forward_notice
+        assert r.forward_to == "robot_7" and notice is not None and notice.task_id == 4
+        assert notice.status == "done" and {ra.robot for ra in notice.relays} == ({"robot_7", "robot_3"} if next_role else set())

@@ -6,7 +6,7 @@ import math
 from flykites.agents.interface import MissionSetup
 from flykites.agents.operator import FlyKitesOperator
 from flykites.agents.packets import RelayAssignment, TaskNews
-from flykites.agents.task_desk import TIGHT_LINK_MARGIN, TaskRecord
+from flykites.agents.task_desk import NOTICE_S, TIGHT_LINK_MARGIN, TaskRecord
 from flykites.config import Config
 
 ROBOTS = ("robot_1", "robot_2", "robot_3")
@@ -122,6 +122,10 @@ def test_direct_transition_walks_the_operator_when_the_released_robots_are_too_f
         op.desk._finish(rec, "done")
         if direct:
             assert nxt.status == "assigned" and nxt.chain == ("robot_2", "robot_3")
+            # It walks once the notice with the new roles has gone down the old chain.
+            assert op.target == (1.0, 1.0) and nxt.walk_due_s == op.now + NOTICE_S
+            op.now += NOTICE_S
+            op.desk.tick()
             assert op.target != (1.0, 1.0) and nxt.op_target == op.target and nxt.op_from == (1.0, 1.0)
             assert math.dist(op.target, nxt.anchors[-1]) <= op.config.link_range_m
             assert {ra.robot for ra in rec.notice.relays} == {"robot_2", "robot_3"}
@@ -130,3 +134,12 @@ def test_direct_transition_walks_the_operator_when_the_released_robots_are_too_f
             # i_k is out in the ring: walking away would leave it (and the
             # ring) with no news of the operator's new place.
             assert nxt.status == "confirmed" and op.target == (1.0, 1.0) and not rec.notice.relays
+
+
+def test_a_chain_planned_while_the_operator_walks_ends_where_it_will_stand():
+    op, rec = standing_chain()
+    op.knowledge.data[:, :] = 0
+    op.target = (4.0, 1.0)                 # walking toward the fleet (the fleet was told)
+    topo = op.desk._topology(rec, fresh_map=True, origin=op.target)
+    assert math.dist(topo.operator, op.target) < 0.2
+    assert math.dist(topo.anchors[-1] if topo.anchors else rec.point, op.target) <= op.config.link_range_m

@@ -222,6 +222,7 @@ class FlyKitesRobot:
             self.tasks[news.task_id] = newer_task(self.tasks.get(news.task_id), news)
         if data.operator is not None and data.operator.stamp_s > self.operator.stamp_s:
             self.operator = self.operator_heard = data.operator
+        held = self.role
         for ra in data.relays:
             self._note_relay(ra)
             if ra.robot == self.name:
@@ -238,7 +239,11 @@ class FlyKitesRobot:
             if news.status in ("done", "rejected", "unservable") and news.task_id not in self.finished_tasks:
                 self.finished_tasks[news.task_id] = news.stamp_s
                 if self.role is not None and self.role.task_id == news.task_id:
-                    self._release(None)
+                    self._release(self._notice_from_data(news, data, self.role))
+                elif held is not None and held.task_id == news.task_id and self.role is not held:
+                    # We took our next role straight from these data: the
+                    # robots below us in the old chain still wait for the end.
+                    self._pass_down(self._notice_from_data(news, data, held), held)
 
     def _on_detection(self, det, now: float) -> None:
         if det.task_id in self.tasks:
@@ -689,6 +694,17 @@ class FlyKitesRobot:
             for ra in notice.relays:
                 if ra.robot == self.name:
                     self._take_role(ra)
+
+    def _notice_from_data(self, news: TaskNews, data: DataExchange, role: RelayAssignment) -> ChainNotice:
+        """The end of ``role``'s task learned from data (the notice down the
+        chain was lost): the same notice, rebuilt from the ring changes of
+        that task and the newest roles of the chain's robots, so that we pass
+        it on to the robots below us, which wait for it."""
+        chain = role.chain
+        changes = tuple(c for name, c in sorted(self.ring_changes.items())
+                        if name in chain and c.task_id == news.task_id)
+        roles = tuple(ra for ra in data.relays if ra.robot in chain and ra.task_id != news.task_id)
+        return ChainNotice(news.task_id, news.status, news.stamp_s, changes, roles)
 
     def _replanned(self, notice: ChainNotice) -> None:
         """The operator re-planned our chain (shorter links): take the new

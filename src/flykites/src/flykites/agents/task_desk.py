@@ -51,6 +51,7 @@ LINK_MARGIN = 0.95        # anchors are placed within 95 % of the link range
 TIGHT_LINK_MARGIN = 0.7   # ... and within 70 % once the chain has dropped pings (flaky links)
 WALK_BACK_T_H = 8.0       # an operator nobody reached for this many T_h after walking for a chain walks back
 WALK_KNOWN_S = 30.0       # ... unless a robot reached it this long after the walk began (the messenger has left)
+NOTICE_S = 5.0            # an end-of-task or re-plan notice is sent down the chain for this long
 
 
 @dataclass
@@ -82,6 +83,7 @@ class TaskRecord:
     robot_lost_s: Optional[float] = None   # given up at this time because i_k was presumed lost
     op_from: Optional[Point] = None        # where the operator stood before it walked for this task
     walk_s: float = -math.inf              # when that walk began
+    walk_due_s: Optional[float] = None     # a direct transition's walk starts then (after the notice)
     assigned_s: float = -1.0
 
     def news(self, now: float) -> TaskNews:
@@ -208,6 +210,11 @@ class TaskDesk:
     # -- every step ----------------------------------------------------------------------
     def tick(self) -> None:
         now = self.op.now
+        for rec in self.tasks.values():
+            if rec.walk_due_s is not None and now >= rec.walk_due_s:
+                rec.walk_due_s = None
+                if rec.status in ("assigned", "active") and rec.op_target is not None:
+                    self.op.set_target(rec.op_target)
         if int(now * 2) % 20 == 0:     # every 10 s
             self._replan_broken()
         for rec in self._by_priority():
@@ -543,7 +550,7 @@ class TaskDesk:
         rec.status = "assigned"
         rec.ping_since = None
         rec.notice = ChainNotice(rec.task_id, "replan", now, (), tuple(roles[n] for n in rec.chain))
-        rec.notice_until = now + 5.0
+        rec.notice_until = now + NOTICE_S
         if walk:
             rec.op_target = topo.operator
             op.set_target(topo.operator)
@@ -576,20 +583,24 @@ class TaskDesk:
 
     def _assign(self, rec: TaskRecord, messenger: str) -> bool:
         op = self.op
-        topo = self._topology(rec, fresh_map=True)
+        standing = any(r.status in ("assigned", "active") for r in self.tasks.values())
+        walking = math.hypot(op.here[0] - op.target[0], op.here[1] - op.target[1]) > 0.5 or \
+            any(r.walk_due_s is not None for r in self.tasks.values())
+        if standing and walking:
+            # The operator is walking for a chain: a chain planned from where
+            # it stands now would lose its link when it arrives.
+            return False
+        # A walk toward the fleet goes on (the fleet was told of its target):
+        # the chain is planned from where the operator will stand.
+        topo = self._topology(rec, fresh_map=True, origin=op.target if walking else None)
         if topo is None:
-            if self._explored():
+            if self._explored() and not walking:
                 self._unservable(rec, "the task location cannot be reached on the explored map")
             return False
         free = [r for r in self.ring if r not in self.busy and r != rec.robot]
         if rec.robot in self.busy:
             return False          # the task robot serves another task right now
         available = len(free)
-        standing = any(r.status in ("assigned", "active") for r in self.tasks.values())
-        if standing and math.hypot(op.here[0] - op.target[0], op.here[1] - op.target[1]) > 0.5:
-            # The operator is walking for a chain: a chain planned from where
-            # it stands now would lose its link when it arrives.
-            return False
         op_target: Optional[Point] = None
         if not self.options.chains:
             # op-dm: no chain; the operator walks until it links the task robot.
@@ -628,15 +639,16 @@ class TaskDesk:
         self._commit(rec, roles, topo, op_target)
         return True
 
-    def _topology(self, rec: TaskRecord, fresh_map: bool,
-                  margin: Optional[float] = None) -> Optional[RelayTopology]:
+    def _topology(self, rec: TaskRecord, fresh_map: bool, margin: Optional[float] = None,
+                  origin: Optional[Point] = None) -> Optional[RelayTopology]:
         """III-B1 on the operator's map: the shortest path from p_k to the
-        operator, anchors chosen greedily within ``margin`` (default
-        ``rec.link_margin``) of the link range; None if p_k cannot be reached."""
+        operator (or to ``origin``, where it will stand), anchors chosen
+        greedily within ``margin`` (default ``rec.link_margin``) of the link
+        range; None if p_k cannot be reached."""
         op = self.op
         t0 = time.perf_counter()
         nav = op.knowledge.nav(op.now, force=fresh_map)
-        field_ = nav.field(op.here)
+        field_ = nav.field(op.here if origin is None else origin)
         path = field_.path_to(rec.point) if field_ is not None else None
         topo = None
         if path is not None:
@@ -647,7 +659,7 @@ class TaskDesk:
         return topo
 
     def _commit(self, rec: TaskRecord, roles: Dict[str, RelayAssignment], topo: RelayTopology,
-                op_target: Optional[Point]) -> None:
+                op_target: Optional[Point], walk_delay_s: float = 0.0) -> None:
         """Record an assignment: the chain i_k, i^1..i^L, the roles stamped
         now, the busy robots, the ring repair around them (III-C1) and the
         operator's walk, if any."""
@@ -663,12 +675,14 @@ class TaskDesk:
         rec.op_target = op_target
         rec.assigned_s = now
         if op_target is not None and rec.op_from is None:
-            rec.op_from = op.here     # kept through re-plans: where the fleet last knew the operator
+            rec.op_from = op.target   # kept through re-plans: where the fleet last knew the operator
             rec.walk_s = now
         for name in chain:
             self.busy[name] = rec.task_id
         self._repair_ring(list(chain), rec.task_id)   # robots already off the ring are skipped
-        if op_target is not None:
+        if op_target is not None and walk_delay_s > 0.0:
+            rec.walk_due_s = now + walk_delay_s
+        elif op_target is not None:
             op.set_target(op_target)
         op.log.add(now, "task_assigned", task_id=rec.task_id, relays=topo.n_relays, chain=list(chain),
                    anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
@@ -823,7 +837,7 @@ class TaskDesk:
             released = [n for n in released if n not in {r.robot for r in new_roles}]
         changes = self._reinsert(rec, released)
         rec.notice = ChainNotice(rec.task_id, rec.status, now, tuple(changes), new_roles)
-        rec.notice_until = now + 5.0
+        rec.notice_until = now + NOTICE_S
 
     def _direct_transition(self, released: List[str]) -> Tuple[RelayAssignment, ...]:
         """Relay robots go straight to the next queued task (Alg. 1, III-D):
@@ -887,7 +901,10 @@ class TaskDesk:
         roles = self._assign_roles(rec, candidates, topo.anchors)
         if roles is None:
             return False
-        self._commit(rec, roles, topo, op_target)
+        # The operator stays until the end-of-task notice, which carries the
+        # new roles down the old chain, has been sent: walking at once can
+        # take it out of link of the chain before the notice gets through.
+        self._commit(rec, roles, topo, op_target, walk_delay_s=NOTICE_S)
         return True
 
     def _reinsert(self, rec: TaskRecord, released: List[str]) -> List[RingChange]:
