@@ -424,9 +424,11 @@ class FlyKitesRobot:
                 if ra.index >= 1 and ra.index == len(ra.chain) - 1 and ra.task_id not in self.finished_tasks]
         seen = [(st.stamp_s, st.point) for st in self.states.values() if st.name != self.name]
         # The operator walks toward p_k along the relay topology (III-B3): on
-        # the way to a task it asked for we pass it.
+        # the way to an open task we pass it, or the relays of its chain
+        # (a task we found ourselves may be one it walks for without our
+        # knowing: its decision may not have reached us).
         asked = [(n.stamp_s, n.point) for n in self.tasks.values()
-                 if n.status in ("received", "confirmed") and n.task_id not in self.finished_tasks]
+                 if n.status in ("discovered", "received", "confirmed") and n.task_id not in self.finished_tasks]
         # News younger than our news of the operator first: it tells where
         # the operator may have gone.
         newer = [[sp for sp in group if sp[0] > self.operator_heard.stamp_s] for group in (ends, asked, seen)]
