@@ -141,7 +141,7 @@ class FlyKitesOperator:
                 self.desk.insert_waiting(src)
             self.desk.tighten_chains(src)
             self.desk.try_assign(src)
-        busy = any(r.status in ("assigned", "active") for r in self.desk.tasks.values())
+        busy = bool(self.desk.standing_chains())
         if self.move_enabled and self.desk.options.operator_moves and not busy and self._pending_walk is None \
                 and self._carries_news(src):
             self._follow_fleet()

@@ -745,6 +745,10 @@ class FlyKitesRobot:
         best = min(near, key=lambda i: distance(tuple(nav.node_points[i]), target))
         return (float(nav.node_points[best][0]), float(nav.node_points[best][1]))
 
+    def _waited_out(self, since_s: float) -> bool:
+        """More than RELAY_GIVE_UP_T_H x T_h have passed since ``since_s``."""
+        return self.now - since_s > RELAY_GIVE_UP_T_H * self.config.return_latency_s
+
     def _give_up_role(self) -> None:
         """A relay whose chain never came up (or whose end of task never
         reached it), or a chain member that could not get to its place, for
@@ -775,7 +779,7 @@ class FlyKitesRobot:
         """Transition to the anchor, then hold it; the task robot pings."""
         role = self.role
         target = role.anchor
-        if self.mode == "transition" and self.now - self.role_taken_s > RELAY_GIVE_UP_T_H * self.config.return_latency_s:
+        if self.mode == "transition" and self._waited_out(self.role_taken_s):
             self._give_up_role()       # it never got to its place (blocked on our map)
             return
         if distance(self.here, target) > 0.2:
@@ -795,14 +799,14 @@ class FlyKitesRobot:
             self.mode = "task" if role.index == 0 else "relay"
             self.chain_heard_s = self.now
             self.log.add(self.now, "at_anchor", task_id=role.task_id, index=role.index)
-        if role.index >= 1 and self.now - self.chain_heard_s > RELAY_GIVE_UP_T_H * self.config.return_latency_s:
+        if role.index >= 1 and self._waited_out(self.chain_heard_s):
             self._give_up_role()
             return
         if role.index == 0:
             up = self._up_neighbour(role)
             if up in obs.neighbours:
                 self.chain_heard_s = self.now
-            elif self.now - self.chain_heard_s > RELAY_GIVE_UP_T_H * self.config.return_latency_s:
+            elif self._waited_out(self.chain_heard_s):
                 # Nobody came to link us for that long: the decision did not
                 # reach the others (or one died); go home and ask again.
                 self._give_up_role()

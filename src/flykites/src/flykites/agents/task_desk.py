@@ -380,6 +380,10 @@ class TaskDesk:
             self.ring.insert(k, name)
             op.log.add(op.now, "ring_restored", robot=name, after=st.pred)
 
+    def standing_chains(self, besides: Optional[TaskRecord] = None) -> List[TaskRecord]:
+        """Tasks whose chain is assigned or up, other than ``besides``."""
+        return [r for r in self.tasks.values() if r is not besides and r.status in ("assigned", "active")]
+
     def _by_priority(self) -> List[TaskRecord]:
         return sorted(self.tasks.values(), key=lambda r: (-r.priority, r.received_s, r.task_id))
 
@@ -504,7 +508,7 @@ class TaskDesk:
                 continue
             if not on_ring and now < rec.tighten_retry_s:
                 continue
-            others = [r for r in self.tasks.values() if r is not rec and r.status in ("assigned", "active")]
+            others = self.standing_chains(besides=rec)
             topo = self._topology(rec, fresh_map=True, margin=TIGHT_LINK_MARGIN)
             relays = list(rec.chain[1:])
             if topo is None:
@@ -583,7 +587,7 @@ class TaskDesk:
 
     def _assign(self, rec: TaskRecord, messenger: str) -> bool:
         op = self.op
-        standing = any(r.status in ("assigned", "active") for r in self.tasks.values())
+        standing = bool(self.standing_chains())
         walking = math.hypot(op.here[0] - op.target[0], op.here[1] - op.target[1]) > 0.5 or \
             any(r.walk_due_s is not None for r in self.tasks.values())
         if standing and walking:
@@ -843,11 +847,11 @@ class TaskDesk:
         """Relay robots go straight to the next queued task (Alg. 1, III-D):
         the most urgent confirmed one only (serving a later one first would
         keep the robots, and the operator, from the one that waits longest)."""
-        for rec in [r for r in self._by_priority() if r.status == "confirmed"][:1]:
-            if self._assign_direct(rec, released):
-                self.op.log.add(self.op.now, "direct_transition", task_id=rec.task_id)
-                return tuple(rec.roles[n] for n in rec.chain if n in released)
-        return ()
+        rec = next((r for r in self._by_priority() if r.status == "confirmed"), None)
+        if rec is None or not self._assign_direct(rec, released):
+            return ()
+        self.op.log.add(self.op.now, "direct_transition", task_id=rec.task_id)
+        return tuple(rec.roles[n] for n in rec.chain if n in released)
 
     def _lone_meeting(self, rec: TaskRecord, released: List[str]) -> Optional[Tuple[PlanEvent, str]]:
         """The next meeting the only robot left on the ring expects with a
@@ -891,7 +895,7 @@ class TaskDesk:
         if topo.n_relays > len(candidates):
             if not (self.options.operator_moves and self.options.chains) or rec.robot not in released:
                 return False
-            if any(r is not rec and r.status in ("assigned", "active") for r in self.tasks.values()):
+            if self.standing_chains(besides=rec):
                 return False
             m = operator_advance(topo, len(candidates))
             op_target = topo.anchor(m)
