@@ -52,6 +52,10 @@ def mission(world: str, n: int, description: str) -> str:
         ("record", "false", "rosbag record the mission topics"),
         ("bag", "flykites.bag", "bag file of record:=true"),
         ("record_duration", "6000", "rosbag --duration [s]"),
+        # Under lockstep the clock waits for every agent anyway, so a long wait
+        # costs nothing when inputs are on time and keeps a loaded machine (CI)
+        # from stepping an agent on the previous step's pose.
+        ("input_wait_s", "1.0", "wall seconds an agent's step waits for its pose and radio neighbours"),
     ]
     for name, default, doc in args:
         lines.append('  <arg name="%s" default="%s" doc="%s"/>\n' % (name, default, doc))
@@ -66,6 +70,7 @@ def mission(world: str, n: int, description: str) -> str:
         lines.append('  <include file="$(dirname)/include/robot.launch">\n'
                      '    <arg name="id" value="%d"/> <arg name="robots" value="%d"/>\n'
                      '    <arg name="seed" value="$(arg seed)"/> <arg name="config" value="$(arg config)"/>\n'
+                     '    <arg name="input_wait_s" value="$(arg input_wait_s)"/>\n'
                      '  </include>\n' % (i, n))
     lines.append("</launch>\n")
     return "".join(lines)

@@ -20,6 +20,7 @@
   <arg name="record" default="false" doc="rosbag record the mission topics"/>
   <arg name="bag" default="flykites.bag" doc="bag file of record:=true"/>
   <arg name="record_duration" default="6000" doc="rosbag --duration [s]"/>
+  <arg name="input_wait_s" default="1.0" doc="wall seconds an agent's step waits for its pose and radio neighbours"/>
   <arg name="robots" value="3"/>
 
   <include file="$(dirname)/include/core.launch">
@@ -39,6 +40,7 @@
     <arg name="record" value="$(arg record)"/>
     <arg name="bag" value="$(arg bag)"/>
     <arg name="record_duration" value="$(arg record_duration)"/>
+    <arg name="input_wait_s" value="$(arg input_wait_s)"/>
     <arg name="robots" value="3"/>
     <arg name="agents" value="robot_1,robot_2,robot_3,operator"/>
   </include>
@@ -46,13 +48,16 @@
   <include file="$(dirname)/include/robot.launch">
     <arg name="id" value="1"/> <arg name="robots" value="3"/>
     <arg name="seed" value="$(arg seed)"/> <arg name="config" value="$(arg config)"/>
+    <arg name="input_wait_s" value="$(arg input_wait_s)"/>
   </include>
   <include file="$(dirname)/include/robot.launch">
     <arg name="id" value="2"/> <arg name="robots" value="3"/>
     <arg name="seed" value="$(arg seed)"/> <arg name="config" value="$(arg config)"/>
+    <arg name="input_wait_s" value="$(arg input_wait_s)"/>
   </include>
   <include file="$(dirname)/include/robot.launch">
     <arg name="id" value="3"/> <arg name="robots" value="3"/>
     <arg name="seed" value="$(arg seed)"/> <arg name="config" value="$(arg config)"/>
+    <arg name="input_wait_s" value="$(arg input_wait_s)"/>
   </include>
 </launch>

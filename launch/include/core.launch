@@ -20,6 +20,7 @@
   <arg name="record" default="false"/>
   <arg name="bag" default="flykites.bag"/>
   <arg name="record_duration" default="6000"/>
+  <arg name="input_wait_s" default="0.1" doc="wall seconds an agent's step waits for its pose and radio neighbours"/>
 
   <param name="/use_sim_time" value="true"/>
   <!-- The nodes load the file by path like the embedded simulator; /flykites/* mirrors it. -->
@@ -51,6 +52,7 @@
       <param name="robots" value="$(arg robots)"/>
       <param name="seed" value="$(arg seed)"/>
       <param name="tasks" value="$(arg tasks)"/>
+      <param name="input_wait_s" value="$(arg input_wait_s)"/>
     </node>
   </group>
 

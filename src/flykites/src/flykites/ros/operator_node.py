@@ -52,8 +52,9 @@ def call_operator(agent: Any, method: str, *args: Any) -> Tuple[bool, str]:
 
 
 class OperatorNode(AgentNode):
-    def __init__(self, rospy, agent, setup, config, map_period_s: float = 1.0) -> None:
-        super().__init__(rospy, agent, setup, config, OPERATOR, senses=False, map_period_s=map_period_s)
+    def __init__(self, rospy, agent, setup, config, map_period_s: float = 1.0, input_wait_s: float = 0.1) -> None:
+        super().__init__(rospy, agent, setup, config, OPERATOR, senses=False, map_period_s=map_period_s,
+                         input_wait_s=input_wait_s)
         import flykites_msgs.msg as fm
         import flykites_msgs.srv as fs
 
@@ -123,7 +124,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     setup = setup_from_ros(rospy, robots)
     agents = build_agents(rospy.get_param("~method", "flykites"), setup, config, int(rospy.get_param("~seed", 0)),
                           rospy.get_param("~tasks", ""))
-    OperatorNode(rospy, agents[OPERATOR], setup, config, float(rospy.get_param("~map_period_s", 1.0)))
+    OperatorNode(rospy, agents[OPERATOR], setup, config, float(rospy.get_param("~map_period_s", 1.0)),
+                 input_wait_s=float(rospy.get_param("~input_wait_s", 0.1)))
     rospy.spin()
 
 

@@ -105,6 +105,7 @@ class AgentNode:
         self.neighbours_stamp = -1.0
         self.heard_radio = False
         self.input_wait_s = float(input_wait_s)
+        self.late_inputs = 0     # steps run on the previous step's inputs (the wait timed out)
 
         ns = "/" + name
         self.plan_pub = rospy.Publisher(ns + "/flykites/plan", Path, queue_size=5)
@@ -233,8 +234,11 @@ class AgentNode:
             return
         now = self.rospy.get_rostime().to_sec()
         wall0 = _time.perf_counter()
-        if self.input_wait_s > 0:
-            self.wait_inputs(now)
+        if self.input_wait_s > 0 and not self.wait_inputs(now):
+            self.late_inputs += 1
+            self.rospy.logwarn_throttle(10.0, "%s: t=%.1f s: stepped without this step's pose or neighbours "
+                                        "(%d times so far; raise ~input_wait_s on a loaded machine)"
+                                        % (self.name, now, self.late_inputs))
         with self.lock:
             obs = self.observe(now)
             if obs is None:
