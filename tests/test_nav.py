@@ -120,12 +120,15 @@ def test_paths_never_cross_occupied_or_unknown(seed, h, w, stride, radius, p_occ
             if path is None:
                 continue
             assert path[0] == a and path[-1] == b
-            assert path_is_clear(nav.trav, path, RES, ORIGIN)
-            # clear on the traversable mask implies only known free cells are crossed
+            snapped = nav.snap(a) is not None
+            # clear on the traversable mask implies only known free cells are
+            # crossed; a source inside the inflation band leaves it over free cells
+            assert path_is_clear(nav.trav, path if snapped else path[1:], RES, ORIGIN)
+            assert snapped or path_is_clear(m == 0, path[:2], RES, ORIGIN)
             length = path_length(path)
             assert length == pytest.approx(field.distance_to(b), abs=1e-9)
             assert length >= math.hypot(b[0] - a[0], b[1] - a[1]) - 1e-9
-            assert matrix[i, j] <= length + 1e-9
+            assert not snapped or matrix[i, j] <= length + 1e-9   # the matrix has no way out of the band
     assert nav.trav[m != 0].sum() == 0
 
 
@@ -312,3 +315,27 @@ def test_cave_map_paths_are_clear():
         route = field.path_to(tuple(p))
         assert path_is_clear(nav.trav, route, RES, ORIGIN)
         assert path_length(route) >= math.hypot(*(p - pts[0])) - 1e-9
+
+
+def test_a_robot_inside_the_inflation_band_drives_out_but_never_through_a_wall():
+    """A goal beside unknown space that turns out to be a wall within the
+    robot's radius: the robot's own cell is free but not traversable, so it
+    snaps to no node; the field still starts there (a straight way out over
+    known free cells), and nothing behind a wall is reached that way."""
+    data = np.zeros((40, 60), dtype=np.int8)
+    data[:3, :] = 100                          # the wall seen once the robot arrived
+    data[20, :] = 100                          # a thin wall: a second room above y = 2.1 m
+    nav = NavGraph(data, 0.1, (0.0, 0.0), radius_m=0.2)
+    inside = (3.05, 0.35)                      # 0.1 m off the wall: free, inside the band
+    assert not nav.is_traversable(inside)
+    assert nav.snap(inside) is None
+    field = nav.field(inside)
+    assert field is not None
+    assert math.isfinite(field.distance_to((3.0, 1.5)))
+    path = field.path_to((3.0, 1.5))
+    assert path[0] == inside and path_is_clear(nav.trav, path[1:], 0.1, (0.0, 0.0))
+    assert not math.isfinite(field.distance_to((3.0, 3.0)))        # the room behind the thin wall
+    assert nav.field((3.05, 0.15)) is None                         # on the wall itself
+    blocked = data.copy()
+    blocked[4, :] = 100                        # walled in: free cells, but no free way to a node
+    assert NavGraph(blocked, 0.1, (0.0, 0.0), radius_m=0.2).field((3.05, 0.35)) is None

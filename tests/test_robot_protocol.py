@@ -128,13 +128,17 @@ def test_a_chain_member_that_never_gets_to_its_place_goes_home():
 
 
 def test_a_task_robot_nobody_comes_to_link_goes_home_and_one_linked_stays():
+    """i_k waits TASK_ROBOT_GIVE_UP_T_H from its first role's stamp (the
+    desk's clock, not its arrival), so it is heard of again before the desk
+    presumes it lost at RELAY_GIVE_UP_T_H; a re-plan keeps the start."""
     from flykites.agents.interface import Pose
     from flykites.agents.packets import ChainPing, RelayAssignment
-    from flykites.agents.robot import RELAY_GIVE_UP_T_H
-    limit = RELAY_GIVE_UP_T_H * Config().return_latency_s
+    from flykites.agents.robot import RELAY_GIVE_UP_T_H, TASK_ROBOT_GIVE_UP_T_H
+    t_h = Config().return_latency_s
+    assert TASK_ROBOT_GIVE_UP_T_H + 4.0 <= RELAY_GIVE_UP_T_H     # time to come home and be heard
     for linked in (False, True):
         r = robot("robot_7", "robot_2", "robot_4")
-        r.here, r.now = (1.5, 1.0), 10.0
+        r.here, r.now = (1.5, 1.0), 100.0                       # the role took 91 s to reach it
         r._take_role(RelayAssignment(4, "robot_7", (1.5, 1.0), 0, ("robot_7", "robot_3"), 9.0))
         obs = SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.5, 1.0, 0.0),
                               neighbours=frozenset({"robot_3"} if linked else ()))
@@ -142,7 +146,13 @@ def test_a_task_robot_nobody_comes_to_link_goes_home_and_one_linked_stays():
         r._relay_move(obs, actions)
         assert r.mode == "task"                                 # at p_k, pinging up the chain
         assert any(isinstance(a.packet.body, ChainPing) for a in actions)
-        r.now = 10.0 + limit + 1.0
+        r.now = 9.0 + TASK_ROBOT_GIVE_UP_T_H * t_h / 2
+        r._take_role(RelayAssignment(4, "robot_7", (1.5, 1.0), 0, ("robot_7", "robot_3"), r.now - 1.0))
+        r._relay_move(obs, [])                                  # re-planned chain: still at p_k
+        r.now = 9.0 + TASK_ROBOT_GIVE_UP_T_H * t_h - 1.0
+        r._relay_move(obs, [])
+        assert r.role is not None                               # not yet
+        r.now = 9.0 + TASK_ROBOT_GIVE_UP_T_H * t_h + 1.0
         r._relay_move(obs, [])
         assert (r.role is not None) == linked
         if not linked:

@@ -86,6 +86,69 @@ def test_a_task_given_up_for_its_lost_robot_reopens_when_the_robot_is_heard_of()
     assert not monitor.all_finished(engine) and 7 not in monitor.unservable
 
 
+def assigned_by_commit(op: FlyKitesOperator, relay: str) -> None:
+    """Task 7 (i_k robot_2) assigned now with ``relay`` as its one relay, through the desk's own commit."""
+    from flykites.agents.packets import RelayAssignment
+    rec = op.desk.tasks[7]
+    roles = {relay: RelayAssignment(7, relay, (2.5, 2.5), 1)}
+    op.desk._commit(rec, roles, SimpleNamespace(anchors=[(2.5, 2.5)], n_relays=1, operator=(1.0, 1.0)), None)
+
+
+def test_a_dead_task_robot_is_presumed_lost_although_its_chain_is_planned_again_and_again():
+    """Relays that give up at their anchors get the task re-planned (new role
+    stamps); the wait for the silent i_k still runs from the first chain."""
+    op = operator_at(0.0)
+    t_h = op.config.return_latency_s
+    for k, name in enumerate(ROBOTS):
+        heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    op.now = 10.0
+    assigned_by_commit(op, "robot_3")
+    rec = op.desk.tasks[7]
+    heard(op, "robot_2", 20.0, "robot_1", "robot_3", mode="task")   # alive at p_k, then it died
+    for k, relay in enumerate(("robot_4", "robot_1")):
+        op.now = 10.0 + (k + 1) * 7.0 * t_h               # a relay came home, the chain is planned again
+        heard(op, relay, op.now, "", "")
+        assigned_by_commit(op, relay)
+        assert rec.robot_wait_s == 10.0
+        op.desk._replan_broken()
+        assert rec.status == "assigned"
+    op.now = 20.0 + 16.0 * t_h - 1.0                  # 16 T_h since it was last heard of: not yet
+    op.desk._replan_broken()
+    assert rec.status == "assigned"
+    op.now = 20.0 + 16.0 * t_h + 1.0
+    op.desk._replan_broken()
+    assert rec.status == "unservable" and "robot_2" in rec.reason
+    # Heard of again (it was only out of reach): the next chain starts a new wait.
+    heard(op, "robot_2", op.now + 1.0, "robot_1", "robot_3")
+    op.now += 2.0
+    op.desk._replan_broken()
+    assert rec.status == "confirmed"
+    assigned_by_commit(op, "robot_3")
+    assert rec.robot_wait_s == op.now
+
+
+def test_a_task_robot_back_after_its_wait_gets_its_task_planned_again():
+    from flykites.agents.robot import TASK_ROBOT_GIVE_UP_T_H
+    op = operator_at(0.0)
+    t_h = op.config.return_latency_s
+    for k, name in enumerate(ROBOTS):
+        heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    op.now = 10.0
+    assigned_by_commit(op, "robot_3")
+    rec = op.desk.tasks[7]
+    op.now = 10.0 + 0.5 * TASK_ROBOT_GIVE_UP_T_H * t_h
+    heard(op, "robot_2", op.now, "robot_1", "robot_3")   # at the operator before it took its role
+    op.desk.member_back("robot_2")
+    assert rec.status == "assigned"
+    op.now = 10.0 + TASK_ROBOT_GIVE_UP_T_H * t_h + 30.0
+    heard(op, "robot_2", op.now, "robot_1", "robot_3")   # it waited at p_k in vain and came home
+    op.desk.member_back("robot_2")
+    assert rec.status == "confirmed" and not op.desk.busy
+    assert any(e.kind == "task_replanned" and e.get("gave_up") == ["robot_2"] for e in op.log.drain())
+
+
 def walked_for_chain(status: str = "assigned"):
     """An operator that walked at t = 100 s from (1, 1) toward (4, 2) for task 7's chain."""
     op = operator_at(0.0)

@@ -285,6 +285,10 @@ class NavGraph:
         self.offset = self.stride // 2
         self.direct_m = float(direct_m)
         self.trav = traversable(map_data, self.radius_m / self.resolution)
+        # Known free cells, bit-packed (1/8 of a bool grid): only read to let a
+        # robot standing in the inflation band (a wall seen after it arrived)
+        # drive out of it, see :meth:`field`.
+        self._free_bits = np.packbits(np.asarray(map_data) == FREE, axis=None)
         # node -> (limit_m, distances (n,), predecessors (n,) or None until a path is needed)
         self._cache: "OrderedDict[int, CacheEntry]" = OrderedDict()
         # (x, y, max_m) -> (node, leg): snapping is pure on an immutable graph, and the
@@ -513,6 +517,34 @@ class NavGraph:
         nodes[0], legs[0] = cand[best], dist[best]
         return nodes, legs
 
+    def _escape_snap(self, point: Point, max_m: float) -> Tuple[int, float]:
+        """(node, leg) for a source on a known free cell that is not
+        traversable: the nearest node within ``max_m`` joined to it by a
+        straight segment of known free cells; (-1, inf) if none.
+
+        A robot stands there when it reached a goal beside unknown space that
+        then turned out to be a wall within its radius: the way out crosses
+        the inflation band, never a wall (the move_base analogue is its
+        recovery from an inflated start)."""
+        h, w = self.trav.shape
+        rows, cols = _cells_of(np.asarray(point, dtype=float).reshape(1, 2), self.resolution, self.origin)
+        row, col = int(rows[0]), int(cols[0])
+        free = np.unpackbits(self._free_bits, count=h * w).reshape(h, w).astype(bool)
+        if not (0 <= row < h and 0 <= col < w and free[row, col]) or self.n_nodes == 0:
+            return -1, math.inf
+        near = self.tree.query_ball_point((float(point[0]), float(point[1])), max_m)
+        if not near:
+            return -1, math.inf
+        cand = np.asarray(near, dtype=np.int64)
+        ends = self.node_cells[cand]
+        clear = _segments_clear(free, np.full(cand.size, row), np.full(cand.size, col), ends[:, 0], ends[:, 1])
+        cand = cand[clear]
+        if cand.size == 0:
+            return -1, math.inf
+        dist = np.hypot(*(self.node_points[cand] - np.asarray(point, dtype=float)).T)
+        best = np.lexsort((cand, dist))[0]
+        return int(cand[best]), float(dist[best])
+
     def snap(self, point: Point, max_m: float = 1.5) -> Optional[int]:
         """The nearest node within ``max_m`` joined to the point's fine cell by a
         straight traversable segment, or None (e.g. a closed pocket, or the point
@@ -577,9 +609,11 @@ class NavGraph:
         points are reported unreachable.  None if ``source`` snaps to no node.
         """
         nodes, legs = self.snap_many(np.asarray(source, dtype=float), max_snap_m)
-        node = int(nodes[0])
+        node, leg = int(nodes[0]), float(legs[0])
         if node < 0:
-            return None
+            node, leg = self._escape_snap(source, max_snap_m)
+            if node < 0:
+                return None
         limit_m = float(limit_m)
         entry = self._cache.get(node)
         if entry is None or entry[0] < limit_m:
@@ -587,7 +621,7 @@ class NavGraph:
             entry = self._cache[node]
         else:
             self._cache.move_to_end(node)
-        return DistanceField(self, (float(source[0]), float(source[1])), node, float(legs[0]),
+        return DistanceField(self, (float(source[0]), float(source[1])), node, leg,
                              entry[1], limit_m, max_snap_m)
 
     def _direct(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:

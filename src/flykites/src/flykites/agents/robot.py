@@ -43,6 +43,10 @@ DECISION_WAIT_S = 5.0     # how long past the operator's interaction time a mess
 SPARE_S = 10.0            # time to spare at a meeting point that is worth a frontier detour
 GIVE_UP_MISSES = 3        # consecutive misses after which a ring partner counts as lost
 RELAY_GIVE_UP_T_H = 16.0  # a relay without a sign of its chain for this many T_h goes home (the desk's limit)
+# The task robot waits at p_k for its first up-neighbour this many T_h from its
+# first role for the task (re-plans keep the start): it comes home in time to
+# be heard (4 T_h for the way) before the desk presumes it lost at 16 T_h.
+TASK_ROBOT_GIVE_UP_T_H = 12.0
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
@@ -111,6 +115,7 @@ class FlyKitesRobot:
         self.chain_heard_s = -math.inf      # when our relay chain last showed it stands (or we reached the anchor)
         self.last_search_s = -math.inf      # when we last counted a wait for the operator as a miss
         self.role_taken_s = -math.inf       # when our current relay role reached us
+        self.ask_since_s = -math.inf        # stamp of our first task-robot role for the task we wait at
         self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
@@ -587,6 +592,9 @@ class FlyKitesRobot:
         if self.role is not None and self.role.stamp_s >= ra.stamp_s:
             return
         direct = self.role is not None or self.mode in ("relay", "task")
+        if ra.index == 0 and not (self.role is not None and self.role.index == 0 and
+                                  self.role.task_id == ra.task_id):
+            self.ask_since_s = ra.stamp_s   # a re-plan of our own chain keeps the wait's start
         self.role = ra
         self.role_taken_s = self.now
         self.mode = "transition"
@@ -797,7 +805,8 @@ class FlyKitesRobot:
             return
         if self.mode == "transition":
             self.mode = "task" if role.index == 0 else "relay"
-            self.chain_heard_s = self.now
+            # The task robot's wait runs from its first role (the desk's clock), a relay's from its arrival.
+            self.chain_heard_s = self.ask_since_s if role.index == 0 else self.now
             self.log.add(self.now, "at_anchor", task_id=role.task_id, index=role.index)
         if role.index >= 1 and self._waited_out(self.chain_heard_s):
             self._give_up_role()
@@ -806,9 +815,11 @@ class FlyKitesRobot:
             up = self._up_neighbour(role)
             if up in obs.neighbours:
                 self.chain_heard_s = self.now
-            elif self._waited_out(self.chain_heard_s):
+            elif self.now - max(self.chain_heard_s, self.ask_since_s) > \
+                    TASK_ROBOT_GIVE_UP_T_H * self.config.return_latency_s:
                 # Nobody came to link us for that long: the decision did not
-                # reach the others (or one died); go home and ask again.
+                # reach the others, a relay could not hold a linked place, or
+                # one died; go home and ask again.
                 self._give_up_role()
                 return
             actions.append(Send(Packet(self.name, up, ChainPing(role.task_id, self.now))))

@@ -42,7 +42,7 @@ from ..relay.assignment import InfeasibleAssignment, bottleneck_assignment, rela
 from ..relay.topology import RelayTopology, operator_advance, relay_topology, topology_with_operator_at
 from ..relay.transitions import SpreadEvent, reinsertion_plan, repair_ring, ring_neighbours
 from .packets import ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
-from .robot import RELAY_GIVE_UP_T_H, RETRY_GAP_S
+from .robot import RELAY_GIVE_UP_T_H, RETRY_GAP_S, TASK_ROBOT_GIVE_UP_T_H
 
 Point = Tuple[float, float]
 
@@ -85,6 +85,9 @@ class TaskRecord:
     walk_s: float = -math.inf              # when that walk began
     walk_due_s: Optional[float] = None     # a direct transition's walk starts then (after the notice)
     assigned_s: float = -1.0
+    # The wait for i_k at p_k counts from its first chain (re-plans keep it)
+    # or from when it was last heard of; -1 until then and once i_k came home.
+    robot_wait_s: float = -1.0
 
     def news(self, now: float) -> TaskNews:
         return TaskNews(self.task_id, self.point, self.robot, self.priority, self.status,
@@ -247,8 +250,12 @@ class TaskDesk:
         for name in op.setup.robots:
             heard = self._last_heard(name)
             task = self.tasks.get(self.busy[name]) if name in self.busy else None
-            if task is not None and task.roles:
-                # A new chain starts a new wait: count from its assignment.
+            if task is not None and name == task.robot:
+                # i_k waits at p_k from the first chain it was given: re-plans
+                # (relays that gave up) must not keep a dead i_k alive forever.
+                heard = max(heard, task.robot_wait_s)
+            elif task is not None and task.roles:
+                # A new chain starts a new wait for its relays: count from its assignment.
                 heard = max([heard] + [ra.stamp_s for ra in task.roles.values()])
             asks = any(r.robot == name and r.status in ("received", "confirmed") for r in self.tasks.values())
             if task is None and asks:
@@ -311,16 +318,22 @@ class TaskDesk:
 
     def member_back(self, name: str) -> None:
         """Robot ``name``, of a chain that never came up, reached the operator
-        in spread mode long after the assignment (later than a relay waits,
-        ``RELAY_GIVE_UP_T_H``): it gave up its role, so the task is planned
-        again without waiting for the others."""
+        in spread mode later than it waits for its chain (a relay
+        ``RELAY_GIVE_UP_T_H`` after the assignment, the task robot
+        ``TASK_ROBOT_GIVE_UP_T_H`` after its first one): it gave up its role,
+        so the task is planned again without waiting for the others."""
         op = self.op
         st = op.states.get(name)
         rec = self.tasks.get(self.busy.get(name, -1))
         if st is None or rec is None or rec.status != "assigned" or st.mode not in ("spread", "messenger"):
             return
-        if st.stamp_s <= rec.assigned_s + RELAY_GIVE_UP_T_H * op.config.return_latency_s:
+        if name == rec.robot:
+            waited = st.stamp_s - rec.robot_wait_s > TASK_ROBOT_GIVE_UP_T_H * op.config.return_latency_s
+        else:
+            waited = st.stamp_s > rec.assigned_s + RELAY_GIVE_UP_T_H * op.config.return_latency_s
+        if not waited:
             return
+        rec.robot_wait_s = -1.0 if name == rec.robot else rec.robot_wait_s
         rec.status = "confirmed"
         self._free_chain(rec)
         op.log.add(op.now, "task_replanned", task_id=rec.task_id, gave_up=[name])
@@ -364,6 +377,7 @@ class TaskDesk:
                 rec.status = "confirmed"
                 rec.reason = ""
                 rec.robot_lost_s = None
+                rec.robot_wait_s = -1.0
                 rec.link_margin = LINK_MARGIN
                 self.op.log.add(self.op.now, "task_reopened", task_id=rec.task_id, robot=rec.robot)
 
@@ -678,6 +692,8 @@ class TaskDesk:
         rec.status = "assigned"
         rec.op_target = op_target
         rec.assigned_s = now
+        if rec.robot_wait_s < 0.0:
+            rec.robot_wait_s = now
         if op_target is not None and rec.op_from is None:
             rec.op_from = op.target   # kept through re-plans: where the fleet last knew the operator
             rec.walk_s = now
