@@ -94,17 +94,22 @@ def assigned_by_commit(op: FlyKitesOperator, relay: str) -> None:
     op.desk._commit(rec, roles, SimpleNamespace(anchors=[(2.5, 2.5)], n_relays=1, operator=(1.0, 1.0)), None)
 
 
-def test_a_dead_task_robot_is_presumed_lost_although_its_chain_is_planned_again_and_again():
-    """Relays that give up at their anchors get the task re-planned (new role
-    stamps); the wait for the silent i_k still runs from the first chain."""
+def chain_assigned_at_10s():
+    """Four robots heard of at t = 0; task 7 of robot_2 assigned at t = 10 s with robot_3 as its relay."""
     op = operator_at(0.0)
-    t_h = op.config.return_latency_s
     for k, name in enumerate(ROBOTS):
         heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
     op.now = 10.0
     assigned_by_commit(op, "robot_3")
-    rec = op.desk.tasks[7]
+    return op, op.desk.tasks[7]
+
+
+def test_a_dead_task_robot_is_presumed_lost_although_its_chain_is_planned_again_and_again():
+    """Relays that give up at their anchors get the task re-planned (new role
+    stamps); the wait for the silent i_k still runs from the first chain."""
+    op, rec = chain_assigned_at_10s()
+    t_h = op.config.return_latency_s
     heard(op, "robot_2", 20.0, "robot_1", "robot_3", mode="task")   # alive at p_k, then it died
     for k, relay in enumerate(("robot_4", "robot_1")):
         op.now = 10.0 + (k + 1) * 7.0 * t_h               # a relay came home, the chain is planned again
@@ -130,14 +135,8 @@ def test_a_dead_task_robot_is_presumed_lost_although_its_chain_is_planned_again_
 
 def test_a_task_robot_back_after_its_wait_gets_its_task_planned_again():
     from flykites.agents.robot import TASK_ROBOT_GIVE_UP_T_H
-    op = operator_at(0.0)
+    op, rec = chain_assigned_at_10s()
     t_h = op.config.return_latency_s
-    for k, name in enumerate(ROBOTS):
-        heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
-    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
-    op.now = 10.0
-    assigned_by_commit(op, "robot_3")
-    rec = op.desk.tasks[7]
     op.now = 10.0 + 0.5 * TASK_ROBOT_GIVE_UP_T_H * t_h
     heard(op, "robot_2", op.now, "robot_1", "robot_3")   # at the operator before it took its role
     op.desk.member_back("robot_2")
