@@ -1,6 +1,7 @@
 """Robot protocol corner cases: who plans a meeting when two ring views disagree,
 and where a robot looks for an operator that is not where it last heard it is."""
 
+import dataclasses
 import itertools
 import math
 from types import SimpleNamespace
@@ -8,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from flykites.agents.interface import MissionSetup, NavStatus
-from flykites.agents.packets import RobotState
+from flykites.agents.packets import RobotState, TaskNews
 from flykites.agents.robot import FlyKitesRobot
 from flykites.config import Config
 
@@ -177,3 +178,49 @@ def test_a_relay_that_learns_the_end_of_its_task_from_data_passes_it_down_the_ch
         notice = r.forward_notice
         assert r.forward_to == "robot_7" and notice is not None and notice.task_id == 4
         assert notice.status == "done" and {ra.robot for ra in notice.relays} == ({"robot_7", "robot_3"} if next_role else set())
+
+
+def test_a_task_robot_whose_task_is_confirmed_waits_for_its_role_at_the_task():
+    """Its ring partner left (for the chain, maybe): at the first missed
+    meeting it stops retrying, drives to p_k and holds there for its role;
+    after TASK_ROBOT_GIVE_UP_T_H at p_k it goes home."""
+    from flykites.agents.interface import NavigateTo, Pose
+    from flykites.agents.packets import PlanEvent
+    from flykites.agents.robot import GIVE_UP_MISSES, TASK_ROBOT_GIVE_UP_T_H
+    r = robot("robot_4", "robot_3", "robot_5")
+    r.knowledge.data[:] = 0                                    # a free 2 x 2 m room
+    r.here, r.now = (1.0, 1.0), 100.0
+    r.operator = dataclasses.replace(r.operator, point=(-9.0, 1.0), target=(-9.0, 1.0))   # far away
+    r.tasks[2] = TaskNews(2, (1.7, 1.7), "robot_4", 1.0, "confirmed", 50.0, stamp_s=90.0)
+    ev = PlanEvent("meet", "robot_3", (1.0, 1.0), 50.0)
+    r.plan = [ev]
+    r._missed(ev)
+    assert r.misses["robot_3"] >= GIVE_UP_MISSES and r.pred == "" and r.plan == []   # no retry
+    obs = SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.0, 1.0, 0.0), neighbours=frozenset())
+    actions = []
+    r._move(obs, actions)
+    goals = [a.goal for a in actions if isinstance(a, NavigateTo)]
+    assert goals and math.dist(goals[-1], (1.7, 1.7)) < 1e-6           # to p_k, not home
+    assert not any(e.kind == "return" for e in r.plan)
+    r.here = (1.7, 1.7)
+    held = []
+    r._move(SimpleNamespace(nav=NavStatus.SUCCEEDED, pose=Pose(1.7, 1.7, 0.0), neighbours=frozenset()), held)
+    assert not any(isinstance(a, NavigateTo) for a in held) and r.awaiting == (2, 100.0)
+    r.now = 100.0 + TASK_ROBOT_GIVE_UP_T_H * r.config.return_latency_s + 1.0
+    r._move(SimpleNamespace(nav=NavStatus.SUCCEEDED, pose=Pose(1.7, 1.7, 0.0), neighbours=frozenset()), [])
+    assert [e.kind for e in r.plan] == ["return"] and 2 in r.abandoned
+    kinds = [e.kind for e in r.log.drain()]
+    assert "await_role" in kinds and "await_gave_up" in kinds
+
+
+def test_a_robot_without_a_confirmed_task_of_its_own_retries_a_missed_meeting():
+    from flykites.agents.packets import PlanEvent
+    r = robot("robot_4", "robot_3", "robot_5")
+    r.now = 100.0
+    r.tasks[2] = TaskNews(2, (1.7, 1.7), "robot_4", 1.0, "discovered", stamp_s=90.0)   # not yet at the operator
+    r.tasks[3] = TaskNews(3, (1.5, 1.5), "robot_6", 1.0, "confirmed", 50.0, stamp_s=90.0)  # another robot's
+    ev = PlanEvent("meet", "robot_3", (1.0, 1.0), 50.0)
+    r.plan = [ev]
+    r._missed(ev)
+    assert r.misses["robot_3"] == 1 and r.pred == "robot_3"
+    assert [(e.kind, e.partner) for e in r.plan] == [("meet", "robot_3")]            # retried later

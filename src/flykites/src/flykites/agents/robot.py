@@ -116,6 +116,7 @@ class FlyKitesRobot:
         self.last_search_s = -math.inf      # when we last counted a wait for the operator as a miss
         self.role_taken_s = -math.inf       # when our current relay role reached us
         self.ask_since_s = -math.inf        # stamp of our first task-robot role for the task we wait at
+        self.awaiting: Optional[Tuple[int, float]] = None   # (our confirmed task, since) held at p_k without a role
         self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
@@ -841,6 +842,10 @@ class FlyKitesRobot:
             self.log.add(self.now, "meeting_missed", partner=ev.partner, point=ev.point)
             return   # leaving for a relay role: the decision also travels with the others' data
         count = self.misses.get(ev.partner, 0) + 1
+        if self._own_confirmed_task() is not None:
+            # Our task is confirmed: our chain, not this partner, is what we
+            # wait for, and it forms at p_k (see _await_at_task).
+            count = max(count, GIVE_UP_MISSES)
         self.misses[ev.partner] = count
         self.log.add(self.now, "meeting_missed", partner=ev.partner, point=ev.point)
         if count >= GIVE_UP_MISSES:
@@ -872,6 +877,8 @@ class FlyKitesRobot:
                 self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), due,
                                            task_id=SCHEDULED_RETURN))
                 ev = self.next_event()
+            elif self._await_at_task(obs, actions):
+                return
             elif distance(self.here, self._operator_point()) > self.config.link_range_m:
                 # No confirmed event left (our ring neighbours left, or
                 # exploration is over and a restarted ring's meeting was
@@ -920,6 +927,50 @@ class FlyKitesRobot:
         if not idle and goal is not None and self.knowledge.is_frontier_goal(goal, 1.5):
             return
         self._explore(ev, actions)
+
+    def _own_confirmed_task(self) -> Optional[TaskNews]:
+        """Our own task, confirmed by the operator (its news reached us), whose
+        role has not reached us yet; None if there is none (or we gave a role
+        for it up: then the operator hands us the next one at home)."""
+        if self.role is not None:
+            return None
+        mine = [n for n in self.tasks.values() if n.robot == self.name and n.status in ("confirmed", "assigned")
+                and n.task_id not in self.finished_tasks and n.task_id not in self.abandoned]
+        return min(mine, key=lambda n: n.task_id) if mine else None
+
+    def _await_at_task(self, obs: Observation, actions: List) -> bool:
+        """With no event left and our task confirmed, wait for its role at p_k
+        (not in the paper): the chain forms there and its relays bring the
+        decision within link, while our ring neighbours may have left for
+        the very chain (the decision then has no ring path to us).  Gives up
+        after TASK_ROBOT_GIVE_UP_T_H x T_h at p_k and goes home.  True while
+        it drives there or waits."""
+        task = self._own_confirmed_task()
+        if task is None:
+            self.awaiting = None
+            return False
+        since = self.awaiting[1] if self.awaiting is not None and self.awaiting[0] == task.task_id else None
+        if since is None:
+            self.log.add(self.now, "await_role", task_id=task.task_id)
+        if since is None or not math.isfinite(since):
+            if distance(self.here, task.point) <= AT_POINT_M:
+                since = self.now
+            else:
+                goal = self.driver.goal
+                idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
+                if (idle or distance(goal, task.point) > 1e-6) and not self._go(task.point, actions):
+                    self.abandoned[task.task_id] = self.now     # p_k out of reach on our map: go home
+                    self.awaiting = None
+                    return False
+                self.awaiting = (task.task_id, math.inf)
+                return True
+        if self.now - since > TASK_ROBOT_GIVE_UP_T_H * self.config.return_latency_s:
+            self.abandoned[task.task_id] = self.now
+            self.awaiting = None
+            self.log.add(self.now, "await_gave_up", task_id=task.task_id)
+            return False
+        self.awaiting = (task.task_id, since)
+        return True
 
     def _must_leave(self, ev: PlanEvent, target: Point) -> bool:
         if ev.kind == "return" and ev.task_id != SCHEDULED_RETURN:
