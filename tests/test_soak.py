@@ -38,6 +38,9 @@ def test_short_soak_writes_reports(rooms_file, tmp_path):
     assert data["counts"] == {k: sum(1 for r in report.runs if k in r.failures) for k in FAILURE_KINDS}
     text = (out / "soak.md").read_text()
     assert "| deadlock |" in text and text.count("| rooms.png |") == 2
+    # every run was also appended as it finished (kept if the soak is stopped midway)
+    lines = [json.loads(line) for line in (out / "soak.partial.jsonl").read_text().splitlines()]
+    assert sorted((r["seed"], r["failures"]) for r in lines) == sorted((r.seed, r.failures) for r in report.runs)
     # seeded: the same run again gives the same schedule and the same outcome
     again = run_one(RunSpec(world=rooms_file, seed=1, robots=3, time_limit_s=250.0))
     assert again.injected == report.runs[1].injected

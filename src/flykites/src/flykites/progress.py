@@ -22,6 +22,12 @@ class ProgressBar:
         self.failed += int(failed)
         self.draw()
 
+    def note(self, line: str) -> None:
+        """Print ``line`` above the bar (e.g. a failed run as it happens)."""
+        if self.enabled:
+            sys.stderr.write("\r" + line + " " * max(0, len(self.text()) - len(line)) + "\n")
+            self.draw()
+
     def text(self) -> str:
         frac = self.done / self.total if self.total else 1.0
         filled = int(round(frac * self.width))

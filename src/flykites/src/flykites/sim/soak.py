@@ -343,7 +343,13 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
                      deadlock_s=deadlock_s, grace_s=grace_s, random_tasks=random_tasks)
              for w in worlds for s in seed_list]
     wall0 = time.perf_counter()
-    results = _run_all(specs, workers, progress)
+    partial = None
+    if out:
+        # Each finished run is appended here at once: a soak stopped midway keeps its results.
+        os.makedirs(out, exist_ok=True)
+        partial = os.path.join(out, "soak.partial.jsonl")
+        open(partial, "w", encoding="utf-8").close()
+    results = _run_all(specs, workers, progress, partial)
     settings = {"seeds": seed_list, "worlds": list(worlds), "faults": faults, "workers": workers,
                 "time_limit_s": time_limit_s, "robots": robots, "deadlock_s": deadlock_s,
                 "grace_s": grace_s, "method": "flykites"}
@@ -353,14 +359,27 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
     return report
 
 
-def _run_all(specs: List[RunSpec], workers: int, progress: bool = False) -> List[RunResult]:
+def _finished(result: RunResult, bar: Any, partial: Optional[str]) -> None:
+    """Record one finished run: a line on the partial file, a note for a failure."""
+    if partial is not None:
+        with open(partial, "a", encoding="utf-8") as handle:
+            handle.write(json.dumps(asdict(result)) + "\n")
+    if result.failures:
+        detail = "; ".join(result.details.get(k, "") for k in result.failures)
+        bar.note(f"FAILED {os.path.basename(result.world)} seed {result.seed}: "
+                 f"{', '.join(result.failures)} ({detail})")
+    bar.step(failed=bool(result.failures))
+
+
+def _run_all(specs: List[RunSpec], workers: int, progress: bool = False,
+             partial: Optional[str] = None) -> List[RunResult]:
     from ..progress import ProgressBar
     bar = ProgressBar(len(specs), enabled=progress, label="soak")
     if workers <= 0:
         out = []
         for s in specs:
             out.append(run_one(s))
-            bar.step(failed=bool(out[-1].failures))
+            _finished(out[-1], bar, partial)
         bar.close()
         return out
     results: Dict[int, RunResult] = {}
@@ -376,7 +395,7 @@ def _run_all(specs: List[RunSpec], workers: int, progress: bool = False) -> List
                 dead = RunResult(world=specs[k].world, seed=specs[k].seed, failures=["raised"])
                 dead.details["raised"] = f"worker process failed: {type(exc).__name__}: {exc}"
                 results[k] = dead
-            bar.step(failed=bool(results[k].failures))
+            _finished(results[k], bar, partial)
     bar.close()
     return [results[k] for k in range(len(specs))]
 
