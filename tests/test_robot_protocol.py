@@ -208,7 +208,10 @@ def test_a_task_robot_whose_task_is_confirmed_waits_for_its_role_at_the_task():
     assert not any(isinstance(a, NavigateTo) for a in held) and r.awaiting == (2, 100.0)
     r.now = 100.0 + TASK_ROBOT_GIVE_UP_T_H * r.config.return_latency_s + 1.0
     r._move(SimpleNamespace(nav=NavStatus.SUCCEEDED, pose=Pose(1.7, 1.7, 0.0), neighbours=frozenset()), [])
-    assert [e.kind for e in r.plan] == ["return"] and 2 in r.abandoned
+    assert [e.kind for e in r.plan] == ["return"] and 2 in r.await_done and r._own_confirmed_task() is None
+    from flykites.agents.packets import RelayAssignment
+    r._take_role(RelayAssignment(2, "robot_4", (1.7, 1.7), 0, ("robot_4", "robot_3"), 150.0))
+    assert r.role is not None and r.role.task_id == 2      # a role decided while it waited is still taken
     kinds = [e.kind for e in r.log.drain()]
     assert "await_role" in kinds and "await_gave_up" in kinds
 
@@ -224,3 +227,14 @@ def test_a_robot_without_a_confirmed_task_of_its_own_retries_a_missed_meeting():
     r._missed(ev)
     assert r.misses["robot_3"] == 1 and r.pred == "robot_3"
     assert [(e.kind, e.partner) for e in r.plan] == [("meet", "robot_3")]            # retried later
+
+
+def test_a_task_robot_with_two_tasks_waits_at_the_one_the_operator_serves_first():
+    r = robot("robot_4", "robot_3", "robot_5")
+    r.tasks[2] = TaskNews(2, (1.7, 1.7), "robot_4", 1.0, "confirmed", 50.0, received_s=40.0, stamp_s=90.0)
+    r.tasks[3] = TaskNews(3, (0.3, 1.7), "robot_4", 1.0, "confirmed", 30.0, received_s=20.0, stamp_s=90.0)
+    assert r._own_confirmed_task().task_id == 3                 # received first, same priority
+    r.tasks[2] = dataclasses.replace(r.tasks[2], priority=2.0)
+    assert r._own_confirmed_task().task_id == 2                 # more urgent
+    r.tasks[3] = dataclasses.replace(r.tasks[3], status="assigned")
+    assert r._own_confirmed_task().task_id == 3                 # its chain is decided: it waits there

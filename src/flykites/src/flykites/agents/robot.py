@@ -117,6 +117,7 @@ class FlyKitesRobot:
         self.role_taken_s = -math.inf       # when our current relay role reached us
         self.ask_since_s = -math.inf        # stamp of our first task-robot role for the task we wait at
         self.awaiting: Optional[Tuple[int, float]] = None   # (our confirmed task, since) held at p_k without a role
+        self.await_done: Dict[int, float] = {}   # task -> when we stopped waiting at its p_k (not again)
         self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
@@ -931,12 +932,16 @@ class FlyKitesRobot:
     def _own_confirmed_task(self) -> Optional[TaskNews]:
         """Our own task, confirmed by the operator (its news reached us), whose
         role has not reached us yet; None if there is none (or we gave a role
-        for it up: then the operator hands us the next one at home)."""
+        for it up: then the operator hands us the next one at home).  Of
+        several, the one whose chain is decided, else the operator's first."""
         if self.role is not None:
             return None
         mine = [n for n in self.tasks.values() if n.robot == self.name and n.status in ("confirmed", "assigned")
-                and n.task_id not in self.finished_tasks and n.task_id not in self.abandoned]
-        return min(mine, key=lambda n: n.task_id) if mine else None
+                and n.task_id not in self.finished_tasks and n.task_id not in self.abandoned
+                and n.task_id not in self.await_done]
+        # The one the operator serves first: a decided chain, else its order (priority, then age).
+        return min(mine, key=lambda n: (n.status != "assigned", -n.priority, n.received_s, n.task_id)) \
+            if mine else None
 
     def _await_at_task(self, obs: Observation, actions: List) -> bool:
         """With no event left and our task confirmed, wait for its role at p_k
@@ -959,13 +964,14 @@ class FlyKitesRobot:
                 goal = self.driver.goal
                 idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
                 if (idle or distance(goal, task.point) > 1e-6) and not self._go(task.point, actions):
-                    self.abandoned[task.task_id] = self.now     # p_k out of reach on our map: go home
+                    self.await_done[task.task_id] = self.now     # p_k out of reach on our map: go home
                     self.awaiting = None
                     return False
                 self.awaiting = (task.task_id, math.inf)
                 return True
         if self.now - since > TASK_ROBOT_GIVE_UP_T_H * self.config.return_latency_s:
-            self.abandoned[task.task_id] = self.now
+            # Home, where the operator hands over any role it decided for us meanwhile.
+            self.await_done[task.task_id] = self.now
             self.awaiting = None
             self.log.add(self.now, "await_gave_up", task_id=task.task_id)
             return False

@@ -241,6 +241,10 @@ class TaskDesk:
         st = self.op.states.get(name)
         return max(st.stamp_s if st is not None else 0.0, self.op.returns.get(name, 0.0))
 
+    def _asks(self, name: str) -> bool:
+        """Robot ``name`` has a task of its own the operator knows that waits for its chain."""
+        return any(r.robot == name and r.status in ("received", "confirmed") for r in self.tasks.values())
+
     def lost_robots(self) -> List[str]:
         """Robots nobody has heard of for 4 T_h: presumed lost (dead or stuck
         for good); they get no role, and a task that needs one is re-planned."""
@@ -257,8 +261,7 @@ class TaskDesk:
             elif task is not None and task.roles:
                 # A new chain starts a new wait for its relays: count from its assignment.
                 heard = max([heard] + [ra.stamp_s for ra in task.roles.values()])
-            asks = any(r.robot == name and r.status in ("received", "confirmed") for r in self.tasks.values())
-            if task is None and asks:
+            if task is None and self._asks(name):
                 # It waits at p_k for its chain, out of everyone's way and
                 # reach: silence is expected.  A dead one is found when its
                 # chain is assigned (the "assigned" limit below).
@@ -715,6 +718,10 @@ class TaskDesk:
         if count <= 0:
             return []
         exclude = set(self.busy) | {task_robot} | set(self.lost_robots())
+        # A robot whose own task waits for its chain holds at its p_k once it
+        # knows the task is confirmed, out of the ring's reach: not a relay
+        # unless it is here.
+        exclude |= {n for n in self.op.setup.robots if self._asks(n) and n not in self.op.contacts_now}
         if self.options.serve_after_exploration:
             # After exploration there are no ring meetings left to carry the
             # decision: take robots the operator heard from recently.
