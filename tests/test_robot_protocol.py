@@ -238,3 +238,28 @@ def test_a_task_robot_with_two_tasks_waits_at_the_one_the_operator_serves_first(
     assert r._own_confirmed_task().task_id == 2                 # more urgent
     r.tasks[3] = dataclasses.replace(r.tasks[3], status="assigned")
     assert r._own_confirmed_task().task_id == 3                 # its chain is decided: it waits there
+
+
+def test_a_robot_asked_for_a_meeting_it_does_not_have_answers_with_its_data():
+    """Ring views that differ: robot_3 asks robot_2 for a meeting robot_2 has
+    no event for.  robot_3's packets keep robot_2's spontaneous cooldown from
+    running out, so robot_2 answers once per cooldown; with robot_2's state
+    robot_3 sees there is no such meeting and counts the miss."""
+    from flykites.agents.interface import Send
+    from flykites.agents.packets import DataExchange, PlanEvent
+    asker, other = robot("robot_3", "robot_2", "robot_2"), robot("robot_2", "robot_4", "robot_4")
+    asker.plan = [PlanEvent("meet", "robot_2", (1.0, 1.0), 20.0)]
+    other.plan = []                                   # its view: no meeting with robot_3
+    obs = SimpleNamespace(nav=NavStatus.IDLE, neighbours=frozenset({"robot_3"}))
+    answers = []
+    for t in (10.0, 11.0, 12.0):
+        asker.now = other.now = t
+        request = []
+        asker._send_data("robot_2", request, meeting_with="robot_2")
+        for action in request:
+            other._on_packet(action.packet, obs, answers)
+    replies = [a for a in answers if isinstance(a, Send) and isinstance(a.packet.body, DataExchange)]
+    assert len(replies) == 1 and replies[0].packet.dst == "robot_3"     # once per cooldown
+    assert other.handshake is None                                      # it plans nothing with robot_3
+    asker._on_packet(replies[0].packet, obs, [])
+    assert asker.states["robot_2"].pred == "robot_4"                    # its view reached the asker

@@ -117,6 +117,7 @@ class FlyKitesRobot:
         self.role_taken_s = -math.inf       # when our current relay role reached us
         self.ask_since_s = -math.inf        # stamp of our first task-robot role for the task we wait at
         self.awaiting: Optional[Tuple[int, float]] = None   # (our confirmed task, since) held at p_k without a role
+        self.answered: Dict[str, float] = {}   # when we last answered a meeting request we have no event for
         self.await_done: Dict[int, float] = {}   # task -> when we stopped waiting at its p_k (not again)
         self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
@@ -277,6 +278,14 @@ class FlyKitesRobot:
                 # The partner reached our meeting first: join the handshake.
                 self._start_handshake(self._event_with(src), actions)
                 self.handshake.got_data = True
+            elif body.meeting_with == self.name and src != OPERATOR and self._event_with(src) is None and \
+                    self.now - self.answered.get(src, -math.inf) >= SPONTANEOUS_COOLDOWN_S:
+                # It asks for a meeting we do not have (our ring views differ).
+                # Its packets keep our spontaneous cooldown from ever running
+                # out, so answer with our data: our view then reaches it and
+                # it counts the miss instead of asking for good.
+                self.answered[src] = self.now
+                self._send_data(src, actions)
         elif isinstance(body, ChainPing):
             self._forward_ping(src, body, actions)
         elif isinstance(body, ChainNotice):
