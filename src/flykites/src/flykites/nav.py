@@ -488,10 +488,12 @@ class NavGraph:
         legs[owner[best]] = dist[best]
         return nodes, legs
 
-    def _snap_one(self, pts: np.ndarray, row: int, col: int, reach: int,
-                  max_m: float) -> Tuple[np.ndarray, np.ndarray]:
+    def _snap_one(self, pts: np.ndarray, row: int, col: int, reach: int, max_m: float,
+                  mask: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
         """:meth:`_snap_many` of one point (1, 2) in fine cell (row, col): the
-        lattice window is a slice, and the same nearest clear node wins."""
+        lattice window is a slice, and the same nearest clear node wins.
+        ``mask`` (default the traversable cells) is what the segment to the
+        node must stay on."""
         nodes = np.full(1, -1, dtype=np.int64)
         legs = np.full(1, np.inf)
         s, off = self.stride, self.offset
@@ -508,8 +510,8 @@ class NavGraph:
         if cand.size == 0:
             return nodes, legs
         ends = self.node_cells[cand]
-        clear = _segments_clear(self.trav, np.full(cand.size, row), np.full(cand.size, col),
-                                ends[:, 0], ends[:, 1])
+        clear = _segments_clear(self.trav if mask is None else mask, np.full(cand.size, row),
+                                np.full(cand.size, col), ends[:, 0], ends[:, 1])
         cand, dist = cand[clear], dist[clear]
         if cand.size == 0:
             return nodes, legs
@@ -527,23 +529,17 @@ class NavGraph:
         the inflation band, never a wall (the move_base analogue is its
         recovery from an inflated start)."""
         h, w = self.trav.shape
-        rows, cols = _cells_of(np.asarray(point, dtype=float).reshape(1, 2), self.resolution, self.origin)
+        pts = np.asarray(point, dtype=float).reshape(1, 2)
+        rows, cols = _cells_of(pts, self.resolution, self.origin)
         row, col = int(rows[0]), int(cols[0])
+        if self.n_nodes == 0 or not (0 <= row < h and 0 <= col < w):
+            return -1, math.inf
         free = np.unpackbits(self._free_bits, count=h * w).reshape(h, w).astype(bool)
-        if not (0 <= row < h and 0 <= col < w and free[row, col]) or self.n_nodes == 0:
+        if not free[row, col]:
             return -1, math.inf
-        near = self.tree.query_ball_point((float(point[0]), float(point[1])), max_m)
-        if not near:
-            return -1, math.inf
-        cand = np.asarray(near, dtype=np.int64)
-        ends = self.node_cells[cand]
-        clear = _segments_clear(free, np.full(cand.size, row), np.full(cand.size, col), ends[:, 0], ends[:, 1])
-        cand = cand[clear]
-        if cand.size == 0:
-            return -1, math.inf
-        dist = np.hypot(*(self.node_points[cand] - np.asarray(point, dtype=float)).T)
-        best = np.lexsort((cand, dist))[0]
-        return int(cand[best]), float(dist[best])
+        reach = int(math.ceil(max_m / (self.stride * self.resolution))) + 1
+        nodes, legs = self._snap_one(pts, row, col, reach, max_m, mask=free)
+        return int(nodes[0]), float(legs[0])
 
     def snap(self, point: Point, max_m: float = 1.5) -> Optional[int]:
         """The nearest node within ``max_m`` joined to the point's fine cell by a

@@ -826,8 +826,7 @@ class FlyKitesRobot:
             up = self._up_neighbour(role)
             if up in obs.neighbours:
                 self.chain_heard_s = self.now
-            elif self.now - max(self.chain_heard_s, self.ask_since_s) > \
-                    TASK_ROBOT_GIVE_UP_T_H * self.config.return_latency_s:
+            elif self.now - self.chain_heard_s > TASK_ROBOT_GIVE_UP_T_H * self.config.return_latency_s:
                 # Nobody came to link us for that long: the decision did not
                 # reach the others, a relay could not hold a linked place, or
                 # one died; go home and ask again.

@@ -336,7 +336,8 @@ class TaskDesk:
             waited = st.stamp_s > rec.assigned_s + RELAY_GIVE_UP_T_H * op.config.return_latency_s
         if not waited:
             return
-        rec.robot_wait_s = -1.0 if name == rec.robot else rec.robot_wait_s
+        if name == rec.robot:
+            rec.robot_wait_s = -1.0      # home: its next chain starts a new wait
         rec.status = "confirmed"
         self._free_chain(rec)
         op.log.add(op.now, "task_replanned", task_id=rec.task_id, gave_up=[name])
