@@ -339,3 +339,19 @@ def test_a_robot_inside_the_inflation_band_drives_out_but_never_through_a_wall()
     blocked = data.copy()
     blocked[4, :] = 100                        # walled in: free cells, but no free way to a node
     assert NavGraph(blocked, 0.1, (0.0, 0.0), radius_m=0.2).field((3.05, 0.35)) is None
+
+
+def test_distances_from_match_one_field_per_source():
+    data = np.zeros((60, 80), dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    data[10:50, 38:42] = 100                      # a wall to walk around
+    nav = NavGraph(data, 0.1, (0.0, 0.0), radius_m=0.15, stride=3)
+    sources = [(1.0, 1.0), (6.5, 3.0), (2.0, 5.0)]
+    targets = [(7.0, 5.0), (1.2, 1.1), (3.0, 3.0), (9.9, 9.9)]   # the last is off the map
+    got = nav.distances_from(sources, targets)
+    assert got.shape == (3, 4)
+    for i, s in enumerate(sources):
+        want = nav.field(s).distances_to(np.array(targets))
+        np.testing.assert_allclose(got[i], want)
+    assert np.isinf(got[:, 3]).all() and got[0, 0] > 6.0 + 0.9   # around the wall, not through it
+    assert nav.distances_from([(9.9, 9.9)], targets) is None

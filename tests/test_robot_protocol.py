@@ -160,6 +160,38 @@ def test_a_task_robot_nobody_comes_to_link_goes_home_and_one_linked_stays():
             assert r.mode == "spread" and [e.kind for e in r.plan] == ["return"]
 
 
+def test_a_chain_member_whose_standing_chain_goes_silent_above_it_goes_home():
+    """The notice down the chain missed us (lost packets) and the robots above
+    left: after CHAIN_SILENT_T_H without our up-neighbour we go home.  A member
+    whose up-neighbour has not arrived yet (the chain never stood) waits on."""
+    from flykites.agents.interface import Pose
+    from flykites.agents.packets import ChainPing, RelayAssignment
+    from flykites.agents.robot import CHAIN_SILENT_T_H, RELAY_GIVE_UP_T_H
+    t_h = Config().return_latency_s
+    assert CHAIN_SILENT_T_H < RELAY_GIVE_UP_T_H
+    chain = ("robot_7", "robot_3", "robot_5")
+    for stood in (True, False):
+        r = robot("robot_3", "robot_2", "robot_4")
+        r.here, r.now = (1.0, 1.0), 50.0
+        r._take_role(RelayAssignment(4, "robot_3", (1.0, 1.0), 1, chain, 40.0))
+        up = frozenset({"robot_7", "robot_5"} if stood else {"robot_7"})
+        obs = SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.0, 1.0, 0.0), neighbours=up)
+        r._relay_move(obs, [])
+        assert r.mode == "relay"
+        r._forward_ping("robot_7", ChainPing(4, r.now), [])     # the heartbeat from below
+        r._relay_move(obs, [])
+        alone = SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.0, 1.0, 0.0), neighbours=frozenset({"robot_7"}))
+        r.now = 50.0 + CHAIN_SILENT_T_H * t_h - 1.0
+        r._relay_move(alone, [])
+        assert r.role is not None                                # a hole, not yet silence
+        r.now = 50.0 + CHAIN_SILENT_T_H * t_h + 1.0
+        r._relay_move(alone, [])
+        assert (r.role is None) == stood
+        if stood:
+            assert r.mode == "spread" and [e.kind for e in r.plan] == ["return"]
+            assert any(e.kind == "chain_silent" for e in r.drain_events())
+
+
 def test_a_relay_that_learns_the_end_of_its_task_from_data_passes_it_down_the_chain():
     """The end-of-task notice was lost; the operator's data says "done".
     The relay rebuilds the notice (with the new roles) for the robot below it,

@@ -165,6 +165,26 @@ def test_start_positions():
     assert np.hypot(a[:, 0] - 1.0, a[:, 1] - 1.0).max() < 2.0
 
 
+def test_seeded_start_positions_move_the_spots_not_only_their_order():
+    world = _world()
+    base = world.start_positions(8)
+    assert world.start_positions(8, seed=0) == base
+    runs = {seed: world.start_positions(8, seed=seed) for seed in (1, 2, 3)}
+    assert runs[1] == world.start_positions(8, seed=1)            # reproducible
+    for seed, pts in runs.items():
+        a = np.array(pts)
+        d = np.hypot(a[:, None, 0] - a[None, :, 0], a[:, None, 1] - a[None, :, 1])
+        np.fill_diagonal(d, np.inf)
+        assert d.min() >= 0.5 - 1e-9, seed
+        assert all(world.truth.free[r - 2:r + 3, c - 2:c + 3].all()
+                   for r, c in (world.truth.cell_of(p) for p in pts))
+        # each point lies within the jitter of a seed-0 spot, and most left theirs
+        near = [min(np.hypot(p[0] - q[0], p[1] - q[1]) for q in base) for p in pts]
+        assert max(near) <= 0.5 + 1e-9
+        assert len(set(pts) - set(base)) >= 4, seed
+    assert len({tuple(sorted(pts)) for pts in runs.values()}) == 3    # three different sets of spots
+
+
 KEYS = ["tasks", "id", "location", "priority", "duration_s", "-", ":", "[", "]", "{", "}", ",",
         "1", "-3", "2.5", "x", "\n", "  ", "null", "'", '"', "&a", "*a", "!!python/object", "? "]
 

@@ -668,6 +668,32 @@ class NavGraph:
         np.fill_diagonal(out, 0.0)
         return out
 
+    def distances_from(self, sources: Sequence[Point], targets: Sequence[Point],
+                       max_snap_m: float = 1.5) -> Optional[np.ndarray]:
+        """(s, t) metres from each source to each target along shortest paths; inf if unreachable.
+
+        One multi-source dijkstra without predecessors over the sources' snapped
+        nodes not yet cached (cheaper than one :meth:`field` per source when no
+        path is needed).  None if a source reaches no node.
+        """
+        src = np.asarray(sources, dtype=float).reshape(-1, 2)
+        dst = np.asarray(targets, dtype=float).reshape(-1, 2)
+        s_nodes, s_legs = self.snap_many(src, max_snap_m)
+        for i in np.flatnonzero(s_nodes < 0):
+            # as in :meth:`field`: a source in the inflation band leaves it over free cells
+            s_nodes[i], s_legs[i] = self._escape_snap((float(src[i, 0]), float(src[i, 1])), max_snap_m)
+            if s_nodes[i] < 0:
+                return None
+        t_nodes, t_legs = self.snap_many(dst, max_snap_m)
+        rows = self._rows(s_nodes, math.inf)
+        out = np.full((src.shape[0], dst.shape[0]), np.inf)
+        ok = np.flatnonzero(t_nodes >= 0)
+        for i, node in enumerate(s_nodes):
+            out[i, ok] = s_legs[i] + rows[int(node)][t_nodes[ok]] + t_legs[ok]
+        ii, jj = np.meshgrid(np.arange(src.shape[0]), np.arange(dst.shape[0]), indexing="ij")
+        direct = self._direct(src[ii.ravel()], dst[jj.ravel()]).reshape(out.shape)
+        return np.minimum(out, direct)
+
     def path(self, a: Point, b: Point, max_snap_m: float = 1.5) -> Optional[List[Point]]:
         """A collision-free path a -> b (world points, a first, b last), or None."""
         f = self.field(a, max_snap_m=max_snap_m)

@@ -47,6 +47,12 @@ RELAY_GIVE_UP_T_H = 16.0  # a relay without a sign of its chain for this many T_
 # first role for the task (re-plans keep the start): it comes home in time to
 # be heard (4 T_h for the way) before the desk presumes it lost at 16 T_h.
 TASK_ROBOT_GIVE_UP_T_H = 12.0
+# A chain member that saw its chain stand (its up-neighbour in link while the
+# heartbeat came from below) and then lost its up-neighbour for this many T_h
+# goes home: the end-of-task or re-plan notice sent down the chain missed it
+# (lost packets, a flickering link) and the robots above have left.  Holes made
+# by loss or flicker last a step or two; 2 T_h is far beyond them.
+CHAIN_SILENT_T_H = 2.0
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
@@ -113,6 +119,7 @@ class FlyKitesRobot:
         self.searched: List[Point] = []     # places the operator was looked for in vain
         self.missed_at: List[Point] = []    # places where a return found no operator
         self.chain_heard_s = -math.inf      # when our relay chain last showed it stands (or we reached the anchor)
+        self.up_linked_s = -math.inf        # when we last saw our up-neighbour while our chain stood (at the anchor)
         self.last_search_s = -math.inf      # when we last counted a wait for the operator as a miss
         self.role_taken_s = -math.inf       # when our current relay role reached us
         self.ask_since_s = -math.inf        # stamp of our first task-robot role for the task we wait at
@@ -783,6 +790,18 @@ class FlyKitesRobot:
         self.plan = [PlanEvent("return", OPERATOR, self._operator_point(), self.now)]
         self.log.add(self.now, "relay_gave_up", task_id=role.task_id, index=role.index)
 
+    def _chain_fell_silent(self, role: RelayAssignment, obs: Observation) -> bool:
+        """Our chain stood (up-neighbour in link, heartbeat from below within
+        a few seconds; the task robot only needs the first) and our
+        up-neighbour has now been out of link for CHAIN_SILENT_T_H x T_h
+        (not in the paper: notices down the chain can be lost)."""
+        if self._up_neighbour(role) in obs.neighbours:
+            if role.index == 0 or self.now - self.chain_heard_s <= 5.0:
+                self.up_linked_s = self.now
+            return False
+        return math.isfinite(self.up_linked_s) and \
+            self.now - self.up_linked_s > CHAIN_SILENT_T_H * self.config.return_latency_s
+
     def _up_neighbour(self, role: RelayAssignment) -> str:
         return role.chain[role.index + 1] if role.index + 1 < len(role.chain) else OPERATOR
 
@@ -818,8 +837,13 @@ class FlyKitesRobot:
             self.mode = "task" if role.index == 0 else "relay"
             # The task robot's wait runs from its first role (the desk's clock), a relay's from its arrival.
             self.chain_heard_s = self.ask_since_s if role.index == 0 else self.now
+            self.up_linked_s = -math.inf
             self.log.add(self.now, "at_anchor", task_id=role.task_id, index=role.index)
         if role.index >= 1 and self._waited_out(self.chain_heard_s):
+            self._give_up_role()
+            return
+        if self._chain_fell_silent(role, obs):
+            self.log.add(self.now, "chain_silent", task_id=role.task_id, index=role.index)
             self._give_up_role()
             return
         if role.index == 0:

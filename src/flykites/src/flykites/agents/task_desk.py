@@ -786,14 +786,11 @@ class TaskDesk:
         t0 = time.perf_counter()
         nav = op.knowledge.nav(op.now)
         speed = op.config.robot_speed_mps
-        cost = np.full((len(candidates), len(anchors)), np.inf)
-        for a, anchor in enumerate(anchors):
-            f = nav.field(anchor)
-            if f is None:
-                return None
-            for i, name in enumerate(candidates):
-                t, p = self._ready(name)
-                cost[i, a] = t + f.distance_to(p) / speed          # eq. 7
+        ready = [self._ready(name) for name in candidates]
+        metres = nav.distances_from(anchors, [p for _, p in ready])    # (anchors, candidates)
+        if metres is None:
+            return None
+        cost = np.array([t for t, _ in ready])[:, None] + metres.T / speed    # eq. 7
         try:
             robot_of_anchor, _ = bottleneck_assignment(cost)
         except InfeasibleAssignment:

@@ -204,7 +204,7 @@ class SimNode:
 
     def __init__(self, rospy, world, config: Config, robots: Sequence[str],
                  tasks: Sequence[Tuple[int, Point]], rate: float, scan_beams: int = 360,
-                 with_operator: bool = True, publish_clock: bool = True) -> None:
+                 with_operator: bool = True, publish_clock: bool = True, seed: int = 0) -> None:
         import actionlib
         import tf2_ros
         from geometry_msgs.msg import PointStamped, TransformStamped
@@ -223,7 +223,7 @@ class SimNode:
         self.rate = float(rate)
         self.scan_beams = int(scan_beams)
         self.publish_clock = publish_clock
-        starts = dict(zip(robots, world.start_positions(len(robots), config.robot_radius_m)))
+        starts = dict(zip(robots, world.start_positions(len(robots), config.robot_radius_m, seed=seed)))
         if with_operator:
             starts[OPERATOR] = world.operator_start
         self.core = StandIn(world.truth, config, starts, tasks)
@@ -458,7 +458,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     publish_clock = bool(rospy.get_param("~publish_clock", True))
     node = SimNode(rospy, world, config, robots, tasks, float(rospy.get_param("~rate", 10.0)),
                    int(rospy.get_param("~scan_beams", 360)), bool(rospy.get_param("~operator", True)),
-                   publish_clock)
+                   publish_clock, int(rospy.get_param("~seed", 0)))
     limit = float(rospy.get_param("~time_limit_s", config.time_limit_s))
     if publish_clock:
         if rospy.get_param("~wait_for_agents", True):

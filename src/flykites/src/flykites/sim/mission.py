@@ -62,14 +62,8 @@ def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: i
             f.task: ("reject" if isinstance(f, OperatorReject) else ("postpone", f.delay_s))
             for f in injector.schedule.faults if isinstance(f, (OperatorReject, OperatorPostpone))})
     agents = build_method(method, setup, config, OPERATOR, seed=seed, **options)
-    spots = world.start_positions(robots, config.robot_radius_m)
-    if seed:
-        # The seed decides which robot stands on which start spot (so the ring
-        # order meets the geometry differently) besides the radio's random
-        # choices; seed 0 keeps the file's order.
-        order = np.random.default_rng(seed).permutation(len(spots))
-        spots = [spots[int(k)] for k in order]
-    starts = dict(zip(setup.robots, spots))
+    # The seed moves and shuffles the start spots (seed 0 keeps the file's) besides the radio's random choices.
+    starts = dict(zip(setup.robots, world.start_positions(robots, config.robot_radius_m, seed=seed)))
     starts[OPERATOR] = world.operator_start
     reachable = reachable_mask(world.truth, world.operator_start, config.robot_radius_m)
     engine = Engine(world.truth, agents, starts, config, link_model_for(method, world.truth, config),

@@ -15,6 +15,7 @@ Point = Tuple[float, float]
 
 START_SPACING_M = 0.5     # robots stand 0.4-0.6 m apart at the start (paper V-A)
 START_MARGIN_M = 0.05     # extra clearance to walls beyond the robot radius
+START_JITTER_M = 0.5      # a non-zero seed moves each start point by up to this much
 
 
 @dataclass
@@ -39,8 +40,8 @@ class World:
     sensor_range_m: Optional[float] = None
     start_names: List[str] = field(default_factory=list)
 
-    def start_positions(self, n: int, radius_m: float = 0.15) -> List[Point]:
-        """``n`` deterministic robot start points close together near the first start.
+    def start_positions(self, n: int, radius_m: float = 0.15, seed: int = 0) -> List[Point]:
+        """``n`` robot start points close together near the first start, in metres.
 
         Every point is a free cell centre with at least ``radius_m + 0.05`` m to the
         nearest obstacle, reachable from the anchor (the first start, else the
@@ -48,11 +49,37 @@ class World:
         starts are used first when they satisfy this; the rest are the cells
         nearest the anchor along collision-free paths.
 
+        Seed 0 returns exactly these points in this order.  Any other seed
+        shuffles them and moves each to a random allowed cell within
+        ``START_JITTER_M`` (same rules), so that different seeds start
+        different missions: a shuffle alone gives the same first merged map.
+
         Raises:
             InputError: fewer than ``n`` such points exist near the anchor.
         """
         if n <= 0:
             return []
+        ok, chosen = self._start_spots(n, radius_m)
+        if not seed:
+            return chosen
+        rng = np.random.default_rng(seed)
+        spots = [chosen[int(k)] for k in rng.permutation(n)]
+        grid = self.truth
+        reach = int(np.ceil(START_JITTER_M / grid.resolution))
+        for i, xy in enumerate(spots):
+            r0, c0 = grid.cell_of(xy)
+            rows, cols = np.nonzero(ok[max(r0 - reach, 0):r0 + reach + 1, max(c0 - reach, 0):c0 + reach + 1])
+            others = spots[:i] + spots[i + 1:]
+            for k in rng.permutation(len(rows)):
+                cand = _tidy(grid.center_of((int(rows[k]) + max(r0 - reach, 0), int(cols[k]) + max(c0 - reach, 0))))
+                if (cand[0] - xy[0]) ** 2 + (cand[1] - xy[1]) ** 2 <= START_JITTER_M ** 2 and \
+                        _spaced(cand, others):
+                    spots[i] = cand
+                    break
+        return spots
+
+    def _start_spots(self, n: int, radius_m: float) -> Tuple[np.ndarray, List[Point]]:
+        """The cells allowed as starts (bool, grid shape) and the ``n`` seed-0 start points."""
         grid = self.truth
         free = grid.free
         clear = raster.clearance_m(free, grid.resolution) >= radius_m + START_MARGIN_M
@@ -74,7 +101,7 @@ class World:
             if grid.inside(cell) and ok[cell] and _spaced(xy, chosen):
                 chosen.append((float(xy[0]), float(xy[1])))
             if len(chosen) == n:
-                return chosen
+                return ok, chosen
         rows, cols = np.nonzero(ok)
         order = np.lexsort((cols, rows, dist[rows, cols]))
         for k in order:
@@ -82,7 +109,7 @@ class World:
             if _spaced(xy, chosen):
                 chosen.append(xy)
                 if len(chosen) == n:
-                    return chosen
+                    return ok, chosen
         raise InputError(self.source, f"room for only {len(chosen)} of {n} robots near the start")
 
 
