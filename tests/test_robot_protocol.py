@@ -166,25 +166,34 @@ def test_a_chain_member_whose_standing_chain_goes_silent_above_it_goes_home():
     whose up-neighbour has not arrived yet (the chain never stood) waits on."""
     from flykites.agents.interface import Pose
     from flykites.agents.packets import ChainPing, RelayAssignment
-    from flykites.agents.robot import CHAIN_SILENT_T_H, RELAY_GIVE_UP_T_H
+    from flykites.agents.robot import CHAIN_SILENT_T_H, CHAIN_STOOD_S, RELAY_GIVE_UP_T_H
     t_h = Config().return_latency_s
     assert CHAIN_SILENT_T_H < RELAY_GIVE_UP_T_H
     chain = ("robot_7", "robot_3", "robot_5")
-    for stood in (True, False):
+    for case in ("stood", "never", "passing"):
+        stood = case == "stood"
         r = robot("robot_3", "robot_2", "robot_4")
         r.here, r.now = (1.0, 1.0), 50.0
         r._take_role(RelayAssignment(4, "robot_3", (1.0, 1.0), 1, chain, 40.0))
-        up = frozenset({"robot_7", "robot_5"} if stood else {"robot_7"})
+        up = frozenset({"robot_7"} if case == "never" else {"robot_7", "robot_5"})
         obs = SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.0, 1.0, 0.0), neighbours=up)
         r._relay_move(obs, [])
         assert r.mode == "relay"
-        r._forward_ping("robot_7", ChainPing(4, r.now), [])     # the heartbeat from below
-        r._relay_move(obs, [])
+        linked_s = CHAIN_STOOD_S + 2 if case != "passing" else CHAIN_STOOD_S / 2
+        for k in range(int(linked_s)):                           # the heartbeat from below, every second
+            r.now = 50.0 + k
+            if k % 4 == 3:
+                r._relay_move(SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.0, 1.0, 0.0),
+                                              neighbours=frozenset({"robot_7"})), [])   # flicker holes
+                continue
+            r._forward_ping("robot_7", ChainPing(4, r.now), [])
+            r._relay_move(obs, [])
+        left = r.now
         alone = SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.0, 1.0, 0.0), neighbours=frozenset({"robot_7"}))
-        r.now = 50.0 + CHAIN_SILENT_T_H * t_h - 1.0
+        r.now = left + CHAIN_SILENT_T_H * t_h - 1.0
         r._relay_move(alone, [])
         assert r.role is not None                                # a hole, not yet silence
-        r.now = 50.0 + CHAIN_SILENT_T_H * t_h + 1.0
+        r.now = left + CHAIN_SILENT_T_H * t_h + 1.0
         r._relay_move(alone, [])
         assert (r.role is None) == stood
         if stood:
@@ -295,3 +304,31 @@ def test_a_robot_asked_for_a_meeting_it_does_not_have_answers_with_its_data():
     assert other.handshake is None                                      # it plans nothing with robot_3
     asker._on_packet(replies[0].packet, obs, [])
     assert asker.states["robot_2"].pred == "robot_4"                    # its view reached the asker
+
+
+def test_a_robot_whose_neighbour_always_sends_first_still_sends_its_data():
+    """Two robots that stay in link (one waiting at its task beside a relay):
+    each packet received restarts the spontaneous cooldown, so the one that
+    always sends first would starve the other.  The other still sends once
+    per cooldown while its neighbour's copy of its data is old."""
+    from flykites.agents.interface import Send
+    from flykites.agents.packets import DataExchange
+    first, second = robot("robot_5", "robot_4", "robot_6"), robot("robot_3", "robot_2", "robot_4")
+    obs = SimpleNamespace(nav=NavStatus.IDLE, neighbours=frozenset({"robot_5"}))
+    sent = []
+    for k in range(200):                                     # 100 s at 0.5 s steps
+        t = 0.5 * k
+        first.now = second.now = t
+        if k % 60 == 0:                                      # every 30 s, always a step ahead
+            out = []
+            first._send_data("robot_3", out)
+            for action in out:
+                second._on_packet(action.packet, obs, [])
+        actions = []
+        second._spontaneous(obs, actions)
+        for a in actions:
+            if isinstance(a, Send) and isinstance(a.packet.body, DataExchange):
+                sent.append(t)
+                first._on_packet(a.packet, SimpleNamespace(nav=NavStatus.IDLE, neighbours=frozenset({"robot_3"})), [])
+    assert sent and len(sent) <= 4                           # heard from, at most once per cooldown
+    assert "robot_3" in first.states                         # its data reached the other

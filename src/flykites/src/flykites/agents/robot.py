@@ -47,12 +47,15 @@ RELAY_GIVE_UP_T_H = 16.0  # a relay without a sign of its chain for this many T_
 # first role for the task (re-plans keep the start): it comes home in time to
 # be heard (4 T_h for the way) before the desk presumes it lost at 16 T_h.
 TASK_ROBOT_GIVE_UP_T_H = 12.0
-# A chain member that saw its chain stand (its up-neighbour in link while the
-# heartbeat came from below) and then lost its up-neighbour for this many T_h
-# goes home: the end-of-task or re-plan notice sent down the chain missed it
-# (lost packets, a flickering link) and the robots above have left.  Holes made
-# by loss or flicker last a step or two; 2 T_h is far beyond them.
+# A chain member that saw its chain stand (its up-neighbour in link for
+# CHAIN_STOOD_S on end while the heartbeat came from below) and then lost its
+# up-neighbour for CHAIN_SILENT_T_H x T_h goes home: the end-of-task or re-plan
+# notice sent down the chain missed it (lost packets, a flickering link) and
+# the robots above have left.  Holes made by loss or flicker last a step or
+# two; 2 T_h is far beyond them.  CHAIN_STOOD_S keeps a robot (or the walking
+# operator) that only passes by from counting as the chain.
 CHAIN_SILENT_T_H = 2.0
+CHAIN_STOOD_S = 20.0
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
@@ -110,6 +113,7 @@ class FlyKitesRobot:
         self.mode = "spread"
         self.handshake: Optional[Handshake] = None
         self.last_contact: Dict[str, float] = {}
+        self.last_sent: Dict[str, float] = {}       # when we last sent our data to each agent
         self.sent_version: Dict[str, int] = {}
         self.heard: Dict[str, float] = {}          # newest data stamp received from each agent
         self.partner_heard: Dict[str, float] = {}  # newest of our stamps each agent says it holds
@@ -120,6 +124,9 @@ class FlyKitesRobot:
         self.missed_at: List[Point] = []    # places where a return found no operator
         self.chain_heard_s = -math.inf      # when our relay chain last showed it stands (or we reached the anchor)
         self.up_linked_s = -math.inf        # when we last saw our up-neighbour while our chain stood (at the anchor)
+        self.up_since_s = math.inf          # since when our up-neighbour has been in link (holes <= 3 s)
+        self.up_seen_s = -math.inf          # when we last saw our up-neighbour in link
+        self.ping_heard_s = -math.inf       # when we last forwarded a heartbeat from below
         self.last_search_s = -math.inf      # when we last counted a wait for the operator as a miss
         self.role_taken_s = -math.inf       # when our current relay role reached us
         self.ask_since_s = -math.inf        # stamp of our first task-robot role for the task we wait at
@@ -214,7 +221,7 @@ class FlyKitesRobot:
 
     def _send_data(self, to: str, actions: List, meeting_with: str = "") -> None:
         actions.append(Send(Packet(self.name, to, self.data_packet(meeting_with, to))))
-        self.last_contact[to] = self.now
+        self.last_contact[to] = self.last_sent[to] = self.now
 
     def _absorb(self, data: DataExchange) -> None:
         """Merge another agent's data D_j into ours (maps: known beats unknown)."""
@@ -347,7 +354,12 @@ class FlyKitesRobot:
                 continue
             if self._event_with(other) is not None and self._event_with(other).time_s - EARLY_S <= self.now:
                 continue   # a planned meeting with it is due: that is not spontaneous
-            if self.now - self.last_contact.get(other, -math.inf) >= SPONTANEOUS_COOLDOWN_S:
+            # Its packets reset our cooldown too: when its copy of our data is
+            # old, send anyway (once per cooldown), else a robot that keeps
+            # sending first (one waiting beside a relay) never hears back.
+            stale = self.now - self.partner_heard.get(other, -math.inf) >= SPONTANEOUS_COOLDOWN_S and \
+                self.now - self.last_sent.get(other, -math.inf) >= SPONTANEOUS_COOLDOWN_S
+            if stale or self.now - self.last_contact.get(other, -math.inf) >= SPONTANEOUS_COOLDOWN_S:
                 self._send_data(other, actions)
                 if self.name < other and other not in self.prev_neighbours:
                     self.log.add(self.now, "spontaneous_meeting", partner=other, point=self.here)
@@ -791,12 +803,17 @@ class FlyKitesRobot:
         self.log.add(self.now, "relay_gave_up", task_id=role.task_id, index=role.index)
 
     def _chain_fell_silent(self, role: RelayAssignment, obs: Observation) -> bool:
-        """Our chain stood (up-neighbour in link, heartbeat from below within
-        a few seconds; the task robot only needs the first) and our
-        up-neighbour has now been out of link for CHAIN_SILENT_T_H x T_h
-        (not in the paper: notices down the chain can be lost)."""
+        """Our chain stood (up-neighbour in link for CHAIN_STOOD_S on end,
+        heartbeat from below within a few seconds; the task robot only needs
+        the first) and our up-neighbour has now been out of link for
+        CHAIN_SILENT_T_H x T_h (not in the paper: notices down the chain can
+        be lost)."""
         if self._up_neighbour(role) in obs.neighbours:
-            if role.index == 0 or self.now - self.chain_heard_s <= 5.0:
+            if self.now - self.up_seen_s > 3.0:      # holes of a flickering link do not break the run
+                self.up_since_s = self.now
+            self.up_seen_s = self.now
+            if self.now - self.up_since_s >= CHAIN_STOOD_S and \
+                    (role.index == 0 or self.now - self.ping_heard_s <= 5.0):
                 self.up_linked_s = self.now
             return False
         return math.isfinite(self.up_linked_s) and \
@@ -811,7 +828,7 @@ class FlyKitesRobot:
             return
         if src == role.chain[role.index - 1]:
             actions.append(Send(Packet(self.name, self._up_neighbour(role), ping)))
-            self.chain_heard_s = self.now
+            self.chain_heard_s = self.ping_heard_s = self.now
 
     def _relay_move(self, obs: Observation, actions: List) -> None:
         """Transition to the anchor, then hold it; the task robot pings."""
@@ -837,7 +854,7 @@ class FlyKitesRobot:
             self.mode = "task" if role.index == 0 else "relay"
             # The task robot's wait runs from its first role (the desk's clock), a relay's from its arrival.
             self.chain_heard_s = self.ask_since_s if role.index == 0 else self.now
-            self.up_linked_s = -math.inf
+            self.up_linked_s = self.up_seen_s = -math.inf
             self.log.add(self.now, "at_anchor", task_id=role.task_id, index=role.index)
         if role.index >= 1 and self._waited_out(self.chain_heard_s):
             self._give_up_role()
