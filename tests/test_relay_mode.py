@@ -58,6 +58,7 @@ def test_relay_planning_calls_are_timed(runs):
     m = result.metrics
     assert m["relay_planner_calls"] == len(calls)
     assert 0 < m["assignment_ms_p50"] <= m["assignment_ms_p95"] <= m["assignment_ms_max"]
+    assert 0 < m["assignment_solve_ms_max"] <= m["assignment_ms_max"]     # the LBAP is part of the call
     assert 0 < m["topology_ms_p50"] <= m["topology_ms_p95"] <= m["topology_ms_max"]
 
 

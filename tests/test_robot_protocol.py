@@ -201,6 +201,31 @@ def test_a_chain_member_whose_standing_chain_goes_silent_above_it_goes_home():
             assert any(e.kind == "chain_silent" for e in r.drain_events())
 
 
+def test_a_relay_whose_up_side_never_comes_goes_home_despite_the_heartbeat_from_below():
+    """The task robot below pings every step, but the robot above never came
+    (the decision did not reach it): the heartbeat from below alone does not
+    keep the relay at its anchor past RELAY_GIVE_UP_T_H (it used to hold it,
+    and the task robot beside it, for good)."""
+    from flykites.agents.interface import Pose
+    from flykites.agents.packets import ChainPing, RelayAssignment
+    from flykites.agents.robot import RELAY_GIVE_UP_T_H
+    t_h = Config().return_latency_s
+    r = robot("robot_5", "robot_4", "robot_6")
+    r.here, r.now = (1.0, 1.0), 100.0
+    r._take_role(RelayAssignment(1, "robot_5", (1.0, 1.0), 1, ("robot_1", "robot_5", "robot_3"), 90.0))
+    below = SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.0, 1.0, 0.0), neighbours=frozenset({"robot_1"}))
+    r._relay_move(below, [])
+    assert r.mode == "relay"
+    t = 100.0
+    while t < 100.0 + RELAY_GIVE_UP_T_H * t_h + 5.0 and r.role is not None:
+        t += 1.0
+        r.now = t
+        r._forward_ping("robot_1", ChainPing(1, t), [])
+        r._relay_move(below, [])
+    assert r.role is None and r.mode == "spread"
+    assert t > 100.0 + RELAY_GIVE_UP_T_H * t_h - 2.0             # not before its time
+
+
 def test_a_relay_that_learns_the_end_of_its_task_from_data_passes_it_down_the_chain():
     """The end-of-task notice was lost; the operator's data says "done".
     The relay rebuilds the notice (with the new roles) for the robot below it,

@@ -206,3 +206,18 @@ def test_the_walk_origin_clears_when_the_chain_is_up():
     rec.status = "assigned"
     op.desk.on_ping(7, 0.0)
     assert rec.status == "active" and rec.op_from is None
+
+
+def test_a_waiting_robot_the_ring_still_lists_is_not_inserted_twice():
+    """Its news crossed a ring change: the desk still lists robot_3 on the
+    ring while it waits at the operator with no meeting.  Inserting it after
+    the messenger moves it there (a ring is one simple cycle)."""
+    from flykites.agents.packets import PlanEvent
+    op = operator_at(100.0)
+    meet = (PlanEvent("meet", "robot_2", (2.0, 2.0), 200.0),)
+    op.states["robot_1"] = RobotState("robot_1", (1.0, 1.0), 100.0, "messenger", meet, "robot_4", "robot_2")
+    op.desk.ring = ["robot_1", "robot_2", "robot_3", "robot_4"]
+    op.desk.waiting = ["robot_3"]
+    op.desk.insert_waiting("robot_1")
+    assert sorted(op.desk.ring) == sorted(ROBOTS) and len(op.desk.ring) == 4
+    assert op.desk.ring[:2] == ["robot_1", "robot_3"] and op.desk.waiting == []

@@ -812,6 +812,10 @@ class FlyKitesRobot:
             if self.now - self.up_seen_s > 3.0:      # holes of a flickering link do not break the run
                 self.up_since_s = self.now
             self.up_seen_s = self.now
+            if role.index >= 1 and self.now - self.ping_heard_s <= 5.0:
+                # A sign of the chain on both sides: the heartbeat from below
+                # alone would keep a relay whose up-side never came forever.
+                self.chain_heard_s = self.now
             if self.now - self.up_since_s >= CHAIN_STOOD_S and \
                     (role.index == 0 or self.now - self.ping_heard_s <= 5.0):
                 self.up_linked_s = self.now
@@ -828,7 +832,7 @@ class FlyKitesRobot:
             return
         if src == role.chain[role.index - 1]:
             actions.append(Send(Packet(self.name, self._up_neighbour(role), ping)))
-            self.chain_heard_s = self.ping_heard_s = self.now
+            self.ping_heard_s = self.now
 
     def _relay_move(self, obs: Observation, actions: List) -> None:
         """Transition to the anchor, then hold it; the task robot pings."""

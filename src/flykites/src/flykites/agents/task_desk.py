@@ -487,8 +487,11 @@ class TaskDesk:
             else:
                 self._change(RingChange(name, now, pred=pred, succ=nxt, drop_partner="*", events=tuple(events),
                                         task_id=tid))
-        k = self.ring.index(messenger)
-        self.ring = self.ring[:k + 1] + waiting + self.ring[k + 1:]
+        # A waiting robot that the ring still lists (its news crossed a ring
+        # change) stands here with no meeting: its new place is the one true.
+        ring = [n for n in self.ring if n not in waiting]
+        k = ring.index(messenger)
+        self.ring = ring[:k + 1] + waiting + ring[k + 1:]
         self.waiting = [n for n in self.waiting if n not in waiting]
         self.op.log.add(now, "reinsertion", task_id=tid, j_star=messenger, j_next=succ, order=waiting)
 
@@ -791,13 +794,16 @@ class TaskDesk:
         if metres is None:
             return None
         cost = np.array([t for t, _ in ready])[:, None] + metres.T / speed    # eq. 7
+        t1 = time.perf_counter()
         try:
             robot_of_anchor, _ = bottleneck_assignment(cost)
         except InfeasibleAssignment:
             return None
         finally:
+            # wall_ms: the whole call, T_Nav included; solve_ms: the LBAP alone
+            t2 = time.perf_counter()
             op.log.add(op.now, "relay_planner_call", stage="assignment", task_id=rec.task_id,
-                       size=list(cost.shape), wall_ms=(time.perf_counter() - t0) * 1e3)
+                       size=list(cost.shape), wall_ms=(t2 - t0) * 1e3, solve_ms=(t2 - t1) * 1e3)
         roles = {}
         for a, i in enumerate(robot_of_anchor):
             name = candidates[int(i)]
@@ -1016,6 +1022,7 @@ class TaskDesk:
                                   events=tuple(e for e in by_robot.get(j_next, ()) if e.partner == last),
                                   task_id=rec.task_id))
         self.ring = list(new_ring)
+        self.waiting = [n for n in self.waiting if n not in self.ring]
         for c in changes:
             self._change(c)
         op.log.add(now, "reinsertion", task_id=rec.task_id, j_star=j_star, j_next=j_next, order=list(plan.order))

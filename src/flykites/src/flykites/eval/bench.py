@@ -41,6 +41,7 @@ LARGE_ONLY_ROBOTS = (64, 100)
 TIMING_KEYS = ("sense_s", "radio_s", "agents_s", "move_s")
 FIGURES = ("wall_s", "sim_s", "rtf", "planner_calls", "planner_ms_p50", "planner_ms_p95", "planner_ms_max",
            "topology_ms_p50", "topology_ms_p95", "assignment_ms_p50", "assignment_ms_p95",
+           "assignment_solve_ms_p95",
            "operator_map_time_s", "exploration_time_s", "finish_time_s", "task_completion_pct", "peak_rss_mb")
 
 

@@ -31,6 +31,10 @@ def compute_metrics(world, method: str, robots: int, seed: int, config, engine, 
     relay_ms = {stage: [float(ev.get("wall_ms")) for ev in events
                         if ev.kind == "relay_planner_call" and ev.get("stage") == stage]
                 for stage in ("topology", "assignment")}
+    # the bottleneck assignment solve alone (eq. 7), without the travel times it is given
+    relay_ms["assignment_solve"] = [float(ev.get("solve_ms")) for ev in events
+                                    if ev.kind == "relay_planner_call" and ev.get("stage") == "assignment"
+                                    and ev.get("solve_ms") is not None]
     operator = engine.agents.get(OPERATOR)
     op_map = operator.known_map() if operator is not None else None
     tasks = task_entries(monitor, events)
@@ -64,7 +68,7 @@ def compute_metrics(world, method: str, robots: int, seed: int, config, engine, 
         **{f"{stage}_ms_{name}": value for stage, ms in relay_ms.items()
            for name, value in (("p50", _percentile(ms, 50)), ("p95", _percentile(ms, 95)),
                                ("max", max(ms) if ms else None))},
-        "relay_planner_calls": sum(len(ms) for ms in relay_ms.values()),
+        "relay_planner_calls": len(relay_ms["topology"]) + len(relay_ms["assignment"]),
         "sim_s": round(sim_s, 2),
         "wall_s": round(wall_s, 3),
         "rtf": round(sim_s / wall_s, 1) if wall_s > 0 else None,
