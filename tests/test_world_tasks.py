@@ -166,6 +166,8 @@ def test_start_positions():
 
 
 def test_seeded_start_positions_move_the_spots_not_only_their_order():
+    from flykites.comm import line_of_sight
+    from flykites.world.model import START_JITTER_M
     world = _world()
     base = world.start_positions(8)
     assert world.start_positions(8, seed=0) == base
@@ -180,7 +182,9 @@ def test_seeded_start_positions_move_the_spots_not_only_their_order():
                    for r, c in (world.truth.cell_of(p) for p in pts))
         # each point lies within the jitter of a seed-0 spot, and most left theirs
         near = [min(np.hypot(p[0] - q[0], p[1] - q[1]) for q in base) for p in pts]
-        assert max(near) <= 0.5 + 1e-9
+        assert max(near) <= START_JITTER_M + 1e-9
+        assert all(line_of_sight(~world.truth.free, world.truth.cell_of(p), world.truth.cell_of(base[0]))
+                   for p in pts)
         assert len(set(pts) - set(base)) >= 4, seed
     assert len({tuple(sorted(pts)) for pts in runs.values()}) == 3    # three different sets of spots
 

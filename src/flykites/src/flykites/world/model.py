@@ -7,6 +7,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from ..comm import line_of_sight
 from ..errors import InputError
 from ..grid import Grid
 from . import raster
@@ -15,7 +16,9 @@ Point = Tuple[float, float]
 
 START_SPACING_M = 0.5     # robots stand 0.4-0.6 m apart at the start (paper V-A)
 START_MARGIN_M = 0.05     # extra clearance to walls beyond the robot radius
-START_JITTER_M = 0.5      # a non-zero seed moves each start point by up to this much
+# A non-zero seed moves each start point by up to this much: 0.5 m still gave
+# the cave's spread missions of seeds 0, 2 and 3 the very same events.
+START_JITTER_M = 1.0
 
 
 @dataclass
@@ -51,8 +54,9 @@ class World:
 
         Seed 0 returns exactly these points in this order.  Any other seed
         shuffles them and moves each to a random allowed cell within
-        ``START_JITTER_M`` (same rules), so that different seeds start
-        different missions: a shuffle alone gives the same first merged map.
+        ``START_JITTER_M`` (same rules, and in line of sight of the first
+        point), so that different seeds start different missions: a shuffle
+        alone gives the same first merged map.
 
         Raises:
             InputError: fewer than ``n`` such points exist near the anchor.
@@ -66,14 +70,17 @@ class World:
         spots = [chosen[int(k)] for k in rng.permutation(n)]
         grid = self.truth
         reach = int(np.ceil(START_JITTER_M / grid.resolution))
+        occupied = ~grid.free
+        first = grid.cell_of(chosen[0])
         for i, xy in enumerate(spots):
             r0, c0 = grid.cell_of(xy)
             rows, cols = np.nonzero(ok[max(r0 - reach, 0):r0 + reach + 1, max(c0 - reach, 0):c0 + reach + 1])
             others = spots[:i] + spots[i + 1:]
             for k in rng.permutation(len(rows)):
-                cand = _tidy(grid.center_of((int(rows[k]) + max(r0 - reach, 0), int(cols[k]) + max(c0 - reach, 0))))
+                cell = (int(rows[k]) + max(r0 - reach, 0), int(cols[k]) + max(c0 - reach, 0))
+                cand = _tidy(grid.center_of(cell))
                 if (cand[0] - xy[0]) ** 2 + (cand[1] - xy[1]) ** 2 <= START_JITTER_M ** 2 and \
-                        _spaced(cand, others):
+                        _spaced(cand, others) and line_of_sight(occupied, cell, first):   # all start in link
                     spots[i] = cand
                     break
         return spots
