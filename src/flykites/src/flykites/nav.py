@@ -267,9 +267,9 @@ class NavGraph:
 
     Attributes:
         trav: bool (H, W) traversable mask.
-        node_cells: int64 (n, 2) fine [row, col] of each node.
+        node_cells: int32 (n, 2) fine [row, col] of each node.
         node_points: float (n, 2) world [x, y] of each node (cell centres).
-        node_index: int64 (Hl, Wl) lattice -> node id, -1 where no node.
+        node_index: int32 (Hl, Wl) lattice -> node id, -1 where no node.
         graph: scipy CSR (n, n), symmetric, edge weights in metres.
     """
 
@@ -322,9 +322,9 @@ class NavGraph:
         lin = np.flatnonzero(flat_nodes)             # lattice index (row-major) of each node
         index = np.full(hl * wl, -1, dtype=np.int64)
         index[lin] = np.arange(n)
-        self.node_index = index.reshape(hl, wl)
+        self.node_index = index.reshape(hl, wl).astype(np.int32)   # int32: a 100-robot fleet holds 100 graphs
         li, lj = np.divmod(lin, max(wl, 1))
-        self.node_cells = np.stack([off + s * li, off + s * lj], axis=1).astype(np.int64)
+        self.node_cells = np.stack([off + s * li, off + s * lj], axis=1).astype(np.int32)
         self.node_points = np.stack(
             [self.origin[0] + (self.node_cells[:, 1] + 0.5) * self.resolution,
              self.origin[1] + (self.node_cells[:, 0] + 0.5) * self.resolution], axis=1)
@@ -439,7 +439,7 @@ class NavGraph:
             legs = np.fromiter((np.inf if hit is None else hit[1] for hit in found), dtype=float, count=k)
             idx = np.asarray(missing, dtype=np.int64)
             nodes[idx], legs[idx] = self._snap_many(pts[idx], max_m)
-        if len(memo) > 65536:
+        if len(memo) > 8192:      # ~2 MB of Python tuples per graph at most
             memo.clear()
         for i in missing:
             memo[keys[i]] = (int(nodes[i]), float(legs[i]))
