@@ -56,6 +56,8 @@ TASK_ROBOT_GIVE_UP_T_H = 12.0
 # operator) that only passes by from counting as the chain.
 CHAIN_SILENT_T_H = 2.0
 CHAIN_STOOD_S = 20.0
+LINK_HOLE_S = 3.0         # a shorter gap in a link (flicker) does not end a run of contact
+HEARTBEAT_FRESH_S = 5.0   # a heartbeat forwarded this recently means the chain below stands
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
@@ -802,22 +804,22 @@ class FlyKitesRobot:
         self.plan = [PlanEvent("return", OPERATOR, self._operator_point(), self.now)]
         self.log.add(self.now, "relay_gave_up", task_id=role.task_id, index=role.index)
 
-    def _chain_fell_silent(self, role: RelayAssignment, obs: Observation) -> bool:
-        """Our chain stood (up-neighbour in link for CHAIN_STOOD_S on end,
-        heartbeat from below within a few seconds; the task robot only needs
-        the first) and our up-neighbour has now been out of link for
-        CHAIN_SILENT_T_H x T_h (not in the paper: notices down the chain can
-        be lost)."""
+    def _track_chain(self, role: RelayAssignment, obs: Observation) -> bool:
+        """Note what this step shows of our chain at the anchor; True when it
+        fell silent: it stood (up-neighbour in link for CHAIN_STOOD_S on end,
+        heartbeat from below fresh; the task robot only needs the first) and
+        our up-neighbour has now been out of link for CHAIN_SILENT_T_H x T_h
+        (not in the paper: notices down the chain can be lost)."""
+        fresh = self.now - self.ping_heard_s <= HEARTBEAT_FRESH_S
         if self._up_neighbour(role) in obs.neighbours:
-            if self.now - self.up_seen_s > 3.0:      # holes of a flickering link do not break the run
+            if self.now - self.up_seen_s > LINK_HOLE_S:
                 self.up_since_s = self.now
             self.up_seen_s = self.now
-            if role.index >= 1 and self.now - self.ping_heard_s <= 5.0:
+            if role.index >= 1 and fresh:
                 # A sign of the chain on both sides: the heartbeat from below
                 # alone would keep a relay whose up-side never came forever.
                 self.chain_heard_s = self.now
-            if self.now - self.up_since_s >= CHAIN_STOOD_S and \
-                    (role.index == 0 or self.now - self.ping_heard_s <= 5.0):
+            if self.now - self.up_since_s >= CHAIN_STOOD_S and (role.index == 0 or fresh):
                 self.up_linked_s = self.now
             return False
         return math.isfinite(self.up_linked_s) and \
@@ -863,7 +865,7 @@ class FlyKitesRobot:
         if role.index >= 1 and self._waited_out(self.chain_heard_s):
             self._give_up_role()
             return
-        if self._chain_fell_silent(role, obs):
+        if self._track_chain(role, obs):
             self.log.add(self.now, "chain_silent", task_id=role.task_id, index=role.index)
             self._give_up_role()
             return
