@@ -357,3 +357,21 @@ def test_a_robot_whose_neighbour_always_sends_first_still_sends_its_data():
                 first._on_packet(a.packet, SimpleNamespace(nav=NavStatus.IDLE, neighbours=frozenset({"robot_3"})), [])
     assert sent and len(sent) <= 4                           # heard from, at most once per cooldown
     assert "robot_3" in first.states                         # its data reached the other
+
+
+def test_a_task_given_up_and_reopened_with_its_chain_at_once_gives_its_robot_the_role():
+    """The operator presumed the task robot lost (news "unservable"), heard of
+    it again and reopened the task, assigning its chain in the same step: the
+    news says "assigned", never "confirmed".  The robot takes its role from
+    that very packet (it ignored the task's roles for good before)."""
+    from flykites.agents.packets import DataExchange, RelayAssignment
+    r = robot("robot_3", "robot_2", "robot_4")
+    r.here, r.now = (1.0, 1.0), 100.0
+    lost = TaskNews(1, (2.0, 1.0), "robot_3", 1.0, "unservable", 60.0, stamp_s=90.0)
+    r._absorb(DataExchange("operator", 90.0, tasks=(lost,)))
+    assert 1 in r.finished_tasks
+    r.now = 130.0
+    again = TaskNews(1, (2.0, 1.0), "robot_3", 1.0, "assigned", 60.0, stamp_s=129.0)
+    role = RelayAssignment(1, "robot_3", (2.0, 1.0), 0, ("robot_3", "robot_8"), 129.0)
+    r._absorb(DataExchange("operator", 129.0, tasks=(again,), relays=(role,)))
+    assert r.role is not None and r.role.task_id == 1 and 1 not in r.finished_tasks

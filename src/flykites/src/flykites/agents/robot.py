@@ -246,6 +246,12 @@ class FlyKitesRobot:
             self.tasks[news.task_id] = newer_task(self.tasks.get(news.task_id), news)
         if data.operator is not None and data.operator.stamp_s > self.operator.stamp_s:
             self.operator = self.operator_heard = data.operator
+        for news in data.tasks:
+            if news.status in ("confirmed", "assigned", "active") and \
+                    news.stamp_s > self.finished_tasks.get(news.task_id, math.inf):
+                # Given up too early (its robot presumed lost) and opened
+                # again, perhaps assigned at once: take its roles below.
+                del self.finished_tasks[news.task_id]
         held = self.role
         for ra in data.relays:
             self._note_relay(ra)
@@ -258,8 +264,6 @@ class FlyKitesRobot:
                 if rc.robot == self.name:
                     self._apply_ring_change(rc)
         for news in data.tasks:
-            if news.status == "confirmed" and news.stamp_s > self.finished_tasks.get(news.task_id, math.inf):
-                del self.finished_tasks[news.task_id]     # given up too early, opened again
             if news.status in ("done", "rejected", "unservable") and news.task_id not in self.finished_tasks:
                 self.finished_tasks[news.task_id] = news.stamp_s
                 if self.role is not None and self.role.task_id == news.task_id:

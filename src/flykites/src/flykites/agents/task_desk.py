@@ -33,7 +33,7 @@ explores between meetings, so only the meeting place is sure to be visited).
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -622,10 +622,13 @@ class TaskDesk:
             if self._explored() and not walking:
                 self._unservable(rec, "the task location cannot be reached on the explored map")
             return False
-        free = [r for r in self.ring if r not in self.busy and r != rec.robot]
         if rec.robot in self.busy:
             return False          # the task robot serves another task right now
-        available = len(free)
+        # Robots that can serve: on the ring or waiting here (a chain that
+        # ended with no ring to rejoin leaves its robots here), not those
+        # holding at their own task out of reach.
+        unfree = self._unfree(rec.robot)
+        available = len([r for r in self.ring + self.waiting if r not in unfree])
         op_target: Optional[Point] = None
         if not self.options.chains:
             # op-dm: no chain; the operator walks until it links the task robot.
@@ -647,12 +650,14 @@ class TaskDesk:
             topo = topology_with_operator_at(topo, m)
         if op_target is not None and standing:
             return False          # walking away would break the chains already standing
-        if op_target is not None and self.options.chains and messenger not in self.ring:
+        if op_target is not None and self.options.chains and messenger not in self.ring and \
+                any(r not in unfree for r in self.ring):
             # Only a messenger on the ring (its next meetings are with ring
             # neighbours) carries the decision and the operator's new place
             # to the others; a robot waiting here to rejoin would leave the
             # fleet heading for where the operator used to be.  Wait for the
-            # next ring messenger.
+            # next ring messenger (if any robot of the ring can come: those
+            # holding at their own tasks find the operator through the chain).
             return False
         L = topo.n_relays
         candidates = self._candidates(messenger, L, rec.robot)
@@ -721,11 +726,7 @@ class TaskDesk:
         ring order instead; the bottleneck assignment then picks among them."""
         if count <= 0:
             return []
-        exclude = set(self.busy) | {task_robot} | set(self.lost_robots())
-        # A robot whose own task waits for its chain holds at its p_k once it
-        # knows the task is confirmed, out of the ring's reach: not a relay
-        # unless it is here.
-        exclude |= {n for n in self.op.setup.robots if self._asks(n) and n not in self.op.contacts_now}
+        exclude = self._unfree(task_robot)
         if self.options.serve_after_exploration:
             # After exploration there are no ring meetings left to carry the
             # decision: take robots the operator heard from recently.
@@ -748,6 +749,15 @@ class TaskDesk:
                 return []
         free = [n for n in self.ring + self.waiting if n not in exclude]
         return free if len(free) >= count else []
+
+    def _unfree(self, task_robot: str) -> Set[str]:
+        """Robots that cannot be relays for ``task_robot``'s task now: busy,
+        presumed lost, that task robot, and robots whose own task waits for
+        its chain (they hold at their p_k once they know it is confirmed,
+        out of the ring's reach) unless they are here."""
+        exclude = set(self.busy) | {task_robot} | set(self.lost_robots())
+        exclude |= {n for n in self.op.setup.robots if self._asks(n) and n not in self.op.contacts_now}
+        return exclude
 
     def _reported_ring(self, messenger: str) -> Optional[List[str]]:
         """The ring as the robots report it (each state names its successor),
