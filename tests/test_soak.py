@@ -153,6 +153,7 @@ def test_a_task_given_up_for_a_living_robot_is_unserved_but_not_that_of_a_dead_o
     judge(out, result, SoakWatch())
     assert out.failures == ["unserved_task"]
     assert "[1]" in out.details["unserved_task"]          # alive: it was servable
+    assert out.tasks_not_served == 1                        # the report's count agrees
     assert "[2]" in out.details["task_robot_dead"]        # dead: nobody needs help there
 
 

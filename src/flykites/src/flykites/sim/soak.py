@@ -303,12 +303,10 @@ def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
         (moot if robot is not None and robot not in alive else left).append(t["id"])
     if moot:
         out.details["task_robot_dead"] = f"tasks {moot}: their robot died (not servable)"
-    if getattr(engine.agents.get(OPERATOR), "serves_tasks", False):
-        if left:
-            out.failures.append("unserved_task")
-            out.details["unserved_task"] = f"tasks {left} neither done nor declared unservable"
-    else:
-        out.tasks_not_served = len(left)
+    out.tasks_not_served = len(left)
+    if left and getattr(engine.agents.get(OPERATOR), "serves_tasks", False):
+        out.failures.append("unserved_task")
+        out.details["unserved_task"] = f"tasks {left} neither done nor declared unservable"
 
 
 # ----------------------------------------------------------------------------- many runs
