@@ -541,6 +541,14 @@ class NavGraph:
         nodes, legs = self._snap_one(pts, row, col, reach, max_m, mask=free)
         return int(nodes[0]), float(legs[0])
 
+    def _source_node(self, point: Point, max_snap_m: float) -> Tuple[int, float]:
+        """(node, leg metres) a search from ``point`` starts at: its snap, else
+        the way out of the inflation band over known free cells; (-1, inf) if none."""
+        nodes, legs = self.snap_many(np.asarray(point, dtype=float), max_snap_m)
+        if nodes[0] >= 0:
+            return int(nodes[0]), float(legs[0])
+        return self._escape_snap((float(point[0]), float(point[1])), max_snap_m)
+
     def snap(self, point: Point, max_m: float = 1.5) -> Optional[int]:
         """The nearest node within ``max_m`` joined to the point's fine cell by a
         straight traversable segment, or None (e.g. a closed pocket, or the point
@@ -604,12 +612,9 @@ class NavGraph:
         ``limit_m`` bounds the search (graph metres from the source node): farther
         points are reported unreachable.  None if ``source`` snaps to no node.
         """
-        nodes, legs = self.snap_many(np.asarray(source, dtype=float), max_snap_m)
-        node, leg = int(nodes[0]), float(legs[0])
+        node, leg = self._source_node(source, max_snap_m)
         if node < 0:
-            node, leg = self._escape_snap(source, max_snap_m)
-            if node < 0:
-                return None
+            return None
         limit_m = float(limit_m)
         entry = self._cache.get(node)
         if entry is None or entry[0] < limit_m:
@@ -678,12 +683,11 @@ class NavGraph:
         """
         src = np.asarray(sources, dtype=float).reshape(-1, 2)
         dst = np.asarray(targets, dtype=float).reshape(-1, 2)
-        s_nodes, s_legs = self.snap_many(src, max_snap_m)
-        for i in np.flatnonzero(s_nodes < 0):
-            # as in :meth:`field`: a source in the inflation band leaves it over free cells
-            s_nodes[i], s_legs[i] = self._escape_snap((float(src[i, 0]), float(src[i, 1])), max_snap_m)
-            if s_nodes[i] < 0:
-                return None
+        starts = [self._source_node(tuple(p), max_snap_m) for p in src]
+        if any(node < 0 for node, _ in starts):
+            return None
+        s_nodes = np.array([node for node, _ in starts], dtype=np.int64)
+        s_legs = np.array([leg for _, leg in starts], dtype=float)
         t_nodes, t_legs = self.snap_many(dst, max_snap_m)
         rows = self._rows(s_nodes, math.inf)
         out = np.full((src.shape[0], dst.shape[0]), np.inf)

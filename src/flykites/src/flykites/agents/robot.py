@@ -819,9 +819,10 @@ class FlyKitesRobot:
             if self.now - self.up_seen_s > LINK_HOLE_S:
                 self.up_since_s = self.now
             self.up_seen_s = self.now
-            if role.index >= 1 and fresh:
-                # A sign of the chain on both sides: the heartbeat from below
-                # alone would keep a relay whose up-side never came forever.
+            if role.index == 0 or fresh:
+                # The task robot is linked; a relay needs a sign on both sides:
+                # the heartbeat from below alone would keep a relay whose
+                # up-side never came forever.
                 self.chain_heard_s = self.now
             if self.now - self.up_since_s >= CHAIN_STOOD_S and (role.index == 0 or fresh):
                 self.up_linked_s = self.now
@@ -875,9 +876,8 @@ class FlyKitesRobot:
             return
         if role.index == 0:
             up = self._up_neighbour(role)
-            if up in obs.neighbours:
-                self.chain_heard_s = self.now
-            elif self.now - self.chain_heard_s > TASK_ROBOT_GIVE_UP_T_H * self.config.return_latency_s:
+            if up not in obs.neighbours and \
+                    self.now - self.chain_heard_s > TASK_ROBOT_GIVE_UP_T_H * self.config.return_latency_s:
                 # Nobody came to link us for that long: the decision did not
                 # reach the others, a relay could not hold a linked place, or
                 # one died; go home and ask again.

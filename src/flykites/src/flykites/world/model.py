@@ -74,10 +74,11 @@ class World:
         first = grid.cell_of(chosen[0])
         for i, xy in enumerate(spots):
             r0, c0 = grid.cell_of(xy)
-            rows, cols = np.nonzero(ok[max(r0 - reach, 0):r0 + reach + 1, max(c0 - reach, 0):c0 + reach + 1])
+            top, left = max(r0 - reach, 0), max(c0 - reach, 0)
+            rows, cols = np.nonzero(ok[top:r0 + reach + 1, left:c0 + reach + 1])
             others = spots[:i] + spots[i + 1:]
             for k in rng.permutation(len(rows)):
-                cell = (int(rows[k]) + max(r0 - reach, 0), int(cols[k]) + max(c0 - reach, 0))
+                cell = (int(rows[k]) + top, int(cols[k]) + left)
                 cand = _tidy(grid.center_of(cell))
                 if (cand[0] - xy[0]) ** 2 + (cand[1] - xy[1]) ** 2 <= START_JITTER_M ** 2 and \
                         _spaced(cand, others) and line_of_sight(occupied, cell, first):   # all start in link
