@@ -8,7 +8,7 @@ from flykites.agents.packets import PlanEvent
 from flykites.config import Config
 from flykites.frontier import Frontier
 from flykites.nav import NavGraph
-from flykites.spread.coordination import next_meeting
+from flykites.spread.coordination import next_meeting, return_deadline
 
 RES = 0.1
 
@@ -34,3 +34,28 @@ def test_a_confirmed_event_nobody_can_reach_gives_a_finite_meeting_time():
     assert math.isfinite(decision.meet_time_s)
     assert 10.0 < decision.meet_time_s <= 10.0 + config.return_latency_s + config.min_meeting_gap_s
     assert not decision.plans[-1].feasible
+
+
+def test_an_operator_off_the_merged_map_gives_a_finite_return():
+    """The operator walked where the pair has not mapped (the other room):
+    the messenger's arrival was once inf, T^_h became inf with it, and the
+    whole fleet planned its meetings at t = inf (a soak deadlock)."""
+    nav = two_rooms()
+    here = (1.0, 1.0)
+    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(3.0, 3.0), goal=(3.0, 3.0),
+                        size=10, gain=40.0)
+    config = Config()
+    operator = (7.0, 2.0)                    # behind the wall on this map
+    now = 100.0
+    last_return = now - config.return_latency_s + 5.0   # T^_h nearly spent: a messenger is due
+    decision = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": last_return}, {},
+                            operator, config)
+    assert decision.return_event is not None
+    straight = math.hypot(operator[0] - here[0], operator[1] - here[1])
+    assert now + straight / config.robot_speed_mps <= decision.return_event.time_s < math.inf
+    assert math.isfinite(decision.meet_time_s)
+
+
+def test_the_return_deadline_ignores_times_that_are_not_finite():
+    assert return_deadline({"robot_1": 100.0}, {"robot_2": math.inf}, 60.0) == 160.0
+    assert return_deadline({}, {"robot_2": math.nan}, 60.0) == 60.0

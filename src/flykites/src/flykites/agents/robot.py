@@ -238,7 +238,8 @@ class FlyKitesRobot:
             if t > self.returns.get(name, -math.inf):
                 self.returns[name] = t
         for name, t in data.planned_returns:
-            if self.returns.get(name, -math.inf) < t and t > self.planned_returns.get(name, -math.inf):
+            if math.isfinite(t) and self.returns.get(name, -math.inf) < t and \
+                    t > self.planned_returns.get(name, -math.inf):
                 self.planned_returns[name] = t
         for name in [n for n, t in self.planned_returns.items() if self.returns.get(n, -math.inf) >= t - 1.0]:
             del self.planned_returns[name]

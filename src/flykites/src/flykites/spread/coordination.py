@@ -29,6 +29,7 @@ from .meeting_planner import FixedEvent, MeetingPlan, MeetingProblem, plan_meeti
 Point = Tuple[float, float]
 
 EXCHANGE_S = 3.0   # time a meeting or a return takes (handshake over the radio)
+UNKNOWN_WAY_FACTOR = 2.0   # a way home not on the map: this many times the straight line
 
 
 @dataclass
@@ -45,7 +46,9 @@ class MeetingDecision:
 
 def return_deadline(returns: Dict[str, float], planned: Dict[str, float], latency_s: float) -> float:
     """``t + T^_h(t)`` of eq. 6: the latest time the next return may happen."""
-    last = max(list(returns.values()) + list(planned.values()) + [0.0])
+    # A non-finite time (a return whose way was unknown, from an older
+    # version or a bad packet) would put every meeting at t = inf.
+    last = max([t for t in list(returns.values()) + list(planned.values()) if math.isfinite(t)] + [0.0])
     return last + latency_s
 
 
@@ -104,6 +107,14 @@ def next_meeting(nav: NavGraph, frontiers: Sequence[Frontier], here: Point, now_
     # meeting fits before it (a careful reading: waiting for the check to
     # fail only idles the pair): the planner becomes the messenger now.
     to_op = home.distance_to(here) / speed * slack if home is not None else math.inf
+    if not math.isfinite(to_op):
+        # The operator's last known place is not linked to us on the merged
+        # map (it walked into a part this pair has not seen): estimate the
+        # way home as UNKNOWN_WAY_FACTOR x the straight line.  An infinite
+        # arrival would make T^_h infinite and every later meeting of the
+        # fleet planned at t = inf.
+        to_op = math.hypot(here[0] - operator_point[0], here[1] - operator_point[1]) \
+            * UNKNOWN_WAY_FACTOR / speed * slack
     arrival = now_s + to_op
     ret = PlanEvent("return", "operator", tuple(operator_point), arrival)
     events_i2 = sorted(list(events_i) + [ret], key=lambda e: e.time_s)
