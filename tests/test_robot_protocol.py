@@ -74,6 +74,25 @@ def test_a_robot_that_misses_the_operator_twice_at_a_place_looks_for_it_elsewher
     assert r.operator.target == (15.0, 2.0)            # then the newest robot position
 
 
+def test_a_robot_looks_for_the_operator_where_it_stood_when_it_announced_its_walk():
+    """The walk may never have been heard by the fleet, and the operator
+    then walks back (operator.REGROUP_T_H); with no newer news, the place
+    it stood comes before older robot positions."""
+    from flykites.agents.packets import OperatorState
+    r = robot("robot_3", "robot_2", "robot_4")
+    r.operator = r.operator_heard = OperatorState((4.0, 14.0), (14.0, 14.0), 100.0)   # stood, target
+    r.here = (14.0, 14.0)
+    r.states["robot_5"] = RobotState("robot_5", (15.0, 2.0), 50.0, "spread")           # older news
+    r._search_operator()
+    assert r.operator.target == (14.0, 14.0)
+    r._search_operator()
+    assert r.operator.target == (4.0, 14.0)
+    r.here = (4.0, 14.0)
+    r._search_operator()
+    r._search_operator()
+    assert r.operator.target == (15.0, 2.0)
+
+
 def test_a_robot_looks_for_a_walking_operator_toward_the_task_it_walks_for():
     from flykites.agents.packets import OperatorState, TaskNews
     r = robot("robot_3", "robot_2", "robot_4")

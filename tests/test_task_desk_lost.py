@@ -133,6 +133,29 @@ def test_a_dead_task_robot_is_presumed_lost_although_its_chain_is_planned_again_
     assert rec.robot_wait_s == op.now
 
 
+def test_a_relay_lost_in_an_assigned_chain_restarts_the_wait_of_the_task_robot():
+    """i_k holds at p_k behind a dead relay, so nobody hears of it.  A soak run
+    once re-planned the chain for the lost relay and gave the task up as
+    "task robot lost" nine seconds later, while i_k was alive at p_k."""
+    op, rec = chain_assigned_at_10s()              # i_k robot_2, relay robot_3 (it dies)
+    t_h = op.config.return_latency_s
+    heard(op, "robot_2", 20.0, "robot_1", "robot_3", mode="task")   # at p_k, then out of reach
+    for name in ("robot_1", "robot_4"):
+        heard(op, name, 10.0 + 16.0 * t_h, "", "")
+    op.now = 10.0 + 16.0 * t_h + 1.0               # robot_3 silent since its role: lost
+    op.desk._replan_broken()
+    assert rec.status == "confirmed" and "robot_3" in op.desk.lost_robots()
+    assigned_by_commit(op, "robot_4")
+    assert rec.robot_wait_s == op.now
+    op.now += 60.0                                  # past i_k's first limit: it still waits
+    op.desk._replan_broken()
+    assert rec.status == "assigned" and "robot_2" not in op.desk.lost_robots()
+    op.now = rec.robot_wait_s + 16.0 * t_h + 1.0  # and a dead one is still found in the end
+    heard(op, "robot_4", op.now, "", "", mode="relay")
+    op.desk._replan_broken()
+    assert rec.status == "unservable" and "robot_2" in rec.reason
+
+
 def test_a_task_robot_back_after_its_wait_gets_its_task_planned_again():
     from flykites.agents.robot import TASK_ROBOT_GIVE_UP_T_H
     op, rec = chain_assigned_at_10s()

@@ -475,8 +475,11 @@ class FlyKitesRobot:
         # the operator may have gone.
         newer = [[sp for sp in group if sp[0] > self.operator_heard.stamp_s] for group in (ends, asked, seen)]
         heard = [(self.operator_heard.stamp_s, self.operator_heard.target)]
+        # Where it stood when it told the fleet that target: it may never
+        # have left (or walked back, see operator.REGROUP_T_H).
+        stood = [(self.operator_heard.stamp_s, self.operator_heard.point)]
         for _ in range(2):
-            for group in newer + [seen, heard]:
+            for group in newer + [stood, seen, heard]:
                 for _, point in sorted(group, key=lambda sp: -sp[0]):
                     if fresh(tuple(point)):
                         self.operator = OperatorState(tuple(point), tuple(point), self.operator.stamp_s)

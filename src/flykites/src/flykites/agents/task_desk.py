@@ -304,6 +304,10 @@ class TaskDesk:
                     rec.robot_lost_s = self.op.now
                 else:
                     rec.status = "confirmed"
+                    # A lost relay explains why i_k, holding at p_k behind it,
+                    # was not heard of: its wait restarts with the new chain
+                    # (each such re-plan costs a robot, so they are few).
+                    rec.robot_wait_s = -1.0
                     self.op.log.add(self.op.now, "task_replanned", task_id=rec.task_id,
                                     lost=sorted(lost & set(rec.chain)))
                 self._free_chain(rec)
