@@ -449,8 +449,9 @@ class FlyKitesRobot:
         place the robot waits there as before; the second time it looks for
         the operator where the fleet was last heard of: the end of the newest
         relay chain we know (the operator stands next to its last relay),
-        else the place of a task it may walk to, else the newest robot
-        position, skipping places already searched.
+        else the place of a task it may walk to, else where it stood when
+        it announced its target, else the newest robot position, skipping
+        places already searched.
         The guess keeps the old stamp, so any real news of the operator
         replaces it."""
         far = self.config.link_range_m
