@@ -355,3 +355,28 @@ def test_distances_from_match_one_field_per_source():
         np.testing.assert_allclose(got[i], want)
     assert np.isinf(got[:, 3]).all() and got[0, 0] > 6.0 + 0.9   # around the wall, not through it
     assert nav.distances_from([(9.9, 9.9)], targets) is None
+
+
+def test_a_graph_pool_shares_one_graph_between_identical_maps_only():
+    import gc
+
+    from flykites.nav import GraphPool
+    pool = GraphPool()
+    a = random_map(3, 60, 80)
+    same = a.copy()
+    other = a.copy()
+    other[30, 40] = 100 if other[30, 40] != 100 else 0
+    g1 = pool.get(a, 0.1, (0.0, 0.0), 0.15, cache_mb=1.0)
+    assert pool.get(same, 0.1, (0.0, 0.0), 0.15, cache_mb=1.0) is g1
+    assert pool.get(other, 0.1, (0.0, 0.0), 0.15, cache_mb=1.0) is not g1
+    assert pool.get(a, 0.1, (0.0, 0.0), 0.2, cache_mb=1.0) is not g1       # other parameters
+    assert (pool.built, pool.shared) == (3, 1)
+    # the shared graph answers as one built on its own
+    fresh = NavGraph(a, 0.1, (0.0, 0.0), 0.15, cache_mb=1.0)
+    pts = [tuple(p) for p in fresh.node_points[:: max(1, fresh.n_nodes // 6)]]
+    assert np.array_equal(g1.distance_matrix(pts), fresh.distance_matrix(pts))
+    # a graph no agent holds any more is freed
+    del g1
+    gc.collect()
+    pool.get(a, 0.1, (0.0, 0.0), 0.15, cache_mb=1.0)
+    assert pool.built == 4

@@ -14,7 +14,9 @@ Conventions: maps are int8 arrays of shape (H, W) with -1 unknown, 0 free,
 (x, y) in metres; cells are (row, col); distances are metres.
 """
 
+import hashlib
 import math
+import weakref
 from collections import OrderedDict
 from functools import lru_cache
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -710,6 +712,43 @@ class NavGraph:
     def distance(self, a: Point, b: Point) -> float:
         """Metres along the shortest path a -> b (inf if unreachable)."""
         return float(self.distance_matrix([a, b])[0, 1])
+
+
+class GraphPool:
+    """Navigation graphs shared by the agents of one process whose maps are
+    identical.
+
+    After a meeting both partners hold the same merged map, robots standing
+    still (relays, robots waiting at the operator) keep it, and late in a
+    mission most robots hold the whole map: one graph each would be built
+    and kept again and again (about 12 MB each on a 4x-area cave).  A graph
+    is pure (its caches change speed only), so sharing one never changes a
+    result.  Graphs are held by weak reference: one that no agent holds any
+    more is freed.  The simulator makes one pool per mission; a ROS node,
+    with one agent, needs none.
+    """
+
+    def __init__(self) -> None:
+        self._graphs: "weakref.WeakValueDictionary[tuple, NavGraph]" = weakref.WeakValueDictionary()
+        self.built = 0
+        self.shared = 0
+
+    def get(self, map_data: np.ndarray, resolution: float, origin: Point, radius_m: float,
+            stride: int = 3, **kwargs) -> "NavGraph":
+        """The graph of ``map_data`` (int8 (H, W)) with these parameters, built
+        only if no agent holds one of an identical map."""
+        data = np.ascontiguousarray(map_data)
+        digest = hashlib.blake2b(memoryview(data).cast("B"), digest_size=16).digest()
+        key = (digest, data.shape, float(resolution), tuple(map(float, origin)), float(radius_m), int(stride),
+               tuple(sorted(kwargs.items())))
+        graph = self._graphs.get(key)
+        if graph is None:
+            graph = NavGraph(data, resolution, origin, radius_m, stride, **kwargs)
+            self._graphs[key] = graph
+            self.built += 1
+        else:
+            self.shared += 1
+        return graph
 
 
 class DistanceField:

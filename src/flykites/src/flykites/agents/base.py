@@ -15,7 +15,7 @@ import numpy as np
 from ..config import Config
 from ..frontier import Frontier, find_frontiers
 from ..mapping import apply_patch, merge_into
-from ..nav import DistanceField, NavGraph
+from ..nav import DistanceField, GraphPool, NavGraph
 from .interface import AgentEvent, MapPatch, MissionSetup, NavigateTo, event
 
 Point = Tuple[float, float]
@@ -41,9 +41,11 @@ class MapKnowledge:
     """
 
     def __init__(self, setup: MissionSetup, config: Config,
-                 data: Optional[np.ndarray] = None, min_rebuild_s: float = 0.0) -> None:
+                 data: Optional[np.ndarray] = None, min_rebuild_s: float = 0.0,
+                 graphs: Optional[GraphPool] = None) -> None:
         self.setup = setup
         self.config = config
+        self.graphs = graphs
         self.data = data if data is not None else np.full(setup.grid_shape, -1, dtype=np.int8)
         self.version = 0
         self.min_rebuild_s = min_rebuild_s
@@ -102,9 +104,10 @@ class MapKnowledge:
             # NavGraph's own 8 MiB: a 100-robot fleet would otherwise hold 800 MiB
             # of cached fields.  Caching changes speed only, never a result.
             share = self.config.nav_cache_fleet_mb / max(1, len(self.setup.robots))
-            self._nav = NavGraph(self.data, self.setup.resolution, self.setup.origin,
-                                 self.config.robot_radius_m, self.config.plan_stride_cells,
-                                 cache_mb=min(8.0, share))
+            build = self.graphs.get if self.graphs is not None else NavGraph
+            self._nav = build(self.data, self.setup.resolution, self.setup.origin,
+                              self.config.robot_radius_m, self.config.plan_stride_cells,
+                              cache_mb=min(8.0, share))
             self._nav_version = self.version
             self._nav_time = now_s
             self.graph_builds += 1

@@ -24,6 +24,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ..config import Config
+from ..nav import GraphPool
 from .base import Driver, EventLog, MapKnowledge, distance
 from .interface import OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send
 from .packets import ChainPing, DataExchange, OperatorState, RobotState, TaskNews, as_pairs
@@ -47,11 +48,12 @@ class FlyKitesOperator:
 
     def __init__(self, setup: MissionSetup, config: Config, move: bool = True,
                  script: Optional[Dict[int, Tuple[float, float]]] = None,
-                 desk_options: Optional[DeskOptions] = None, serves_tasks: bool = True) -> None:
+                 desk_options: Optional[DeskOptions] = None, serves_tasks: bool = True,
+                 graphs: Optional[GraphPool] = None) -> None:
         self.name = OPERATOR
         self.setup = setup
         self.config = config
-        self.knowledge = MapKnowledge(setup, config, min_rebuild_s=5.0)
+        self.knowledge = MapKnowledge(setup, config, min_rebuild_s=5.0, graphs=graphs)
         self.driver = Driver(self.knowledge, config.operator_speed_mps)
         self.log = EventLog(OPERATOR)
         self.move_enabled = move

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..config import Config
 from ..spread.coordination import EXCHANGE_S, next_meeting
+from ..nav import GraphPool
 from .base import Driver, EventLog, MapKnowledge, distance
 from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
 from .packets import (ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState, PlanEvent,
@@ -84,11 +85,12 @@ class FlyKitesRobot:
     """One robot of the FlyKites fleet (the same object runs in the embedded
     engine and inside the ``flykites_robot`` ROS node)."""
 
-    def __init__(self, name: str, setup: MissionSetup, config: Config) -> None:
+    def __init__(self, name: str, setup: MissionSetup, config: Config,
+                 graphs: Optional[GraphPool] = None) -> None:
         self.name = name
         self.setup = setup
         self.config = config
-        self.knowledge = MapKnowledge(setup, config, min_rebuild_s=1.0)
+        self.knowledge = MapKnowledge(setup, config, min_rebuild_s=1.0, graphs=graphs)
         self.driver = Driver(self.knowledge, config.robot_speed_mps)
         self.log = EventLog(name)
         ring = list(setup.robots)

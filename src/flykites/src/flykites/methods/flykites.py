@@ -11,6 +11,7 @@ from ..agents.operator import FlyKitesOperator
 from ..agents.robot import FlyKitesRobot
 from ..agents.task_desk import DeskOptions
 from ..config import Config
+from ..nav import GraphPool
 
 # The paper's baselines (V-C) as switches of the same agents.
 VARIANTS: Dict[str, DeskOptions] = {
@@ -29,8 +30,10 @@ def build_flykites(setup: MissionSetup, config: Config, operator_name: str, vari
     ``script`` is the scripted human: task id -> (priority rho_k, duration T_k).
     """
     desk = VARIANTS[variant]
-    agents: Dict[str, Any] = {name: FlyKitesRobot(name, setup, config) for name in setup.robots}
-    operator = FlyKitesOperator(setup, config, move=desk.operator_moves, script=script, desk_options=desk)
+    graphs = GraphPool()      # agents whose maps are identical share one navigation graph
+    agents: Dict[str, Any] = {name: FlyKitesRobot(name, setup, config, graphs=graphs) for name in setup.robots}
+    operator = FlyKitesOperator(setup, config, move=desk.operator_moves, script=script, desk_options=desk,
+                                graphs=graphs)
     # The scripted human's decisions from a fault schedule: reject or postpone a task.
     for task_id, decision in (options.get("operator_decisions") or {}).items():
         if decision == "reject":
