@@ -3,9 +3,9 @@ when the fleet is around it, toward frontiers too far for a round trip of T_h.""
 
 import numpy as np
 
-from flykites.agents.interface import MissionSetup, Observation, Packet, Pose
-from flykites.agents.operator import REGROUP_T_H, FlyKitesOperator
-from flykites.agents.packets import DataExchange, OperatorState, RobotState
+from flykites.agents.interface import MissionSetup
+from flykites.agents.operator import FlyKitesOperator
+from flykites.agents.packets import RobotState
 from flykites.config import Config
 
 ROBOTS = ("robot_1", "robot_2")
@@ -44,47 +44,20 @@ def test_operator_stays_when_a_frontier_is_within_a_round_trip():
     assert not any(e.kind == "operator_move" for e in op.log.drain())
 
 
-def walked_toward_the_fleet():
-    """The operator chose a walk east after a robot's update; ``start`` is
-    the target the fleet knew before."""
+
+def test_the_operator_walks_on_a_messengers_return_not_for_a_robot_passing_by():
+    """III-B3: "upon each messenger's return".  A returning robot keeps
+    sending until our answer reaches it, so it leaves with the new target; a
+    soak run lost the operator for good after walking on the update of a
+    robot that passed by and missed the answer."""
+    from flykites.agents.packets import PlanEvent
     op = operator_in_corridor(known_m=30.0)
-    start = op.target
-    op._follow_fleet()
-    assert op.target != start
-    op.drain_events()
-    return op, start
-
-
-def step(op: FlyKitesOperator, t: float, inbox=()) -> None:
-    op.step(Observation(time_s=t, pose=Pose(*op.here), inbox=list(inbox)))
-
-
-def test_an_operator_whose_walk_no_robot_echoed_walks_back_after_a_long_silence():
-    """A passing robot took the update but not the reply: nobody knows the
-    new target, and the fleet looks for the operator at the old one."""
-    op, start = walked_toward_the_fleet()
-    silence = REGROUP_T_H * op.config.return_latency_s
-    step(op, 100.0 + silence - 1.0)
-    assert op.target != start                      # not yet: a messenger may still come
-    step(op, 100.0 + silence + 1.0)
-    assert op.target == start
-    assert any(e.kind == "operator_regroup" for e in op.drain_events())
-
-
-def test_an_operator_whose_walk_a_robot_echoed_stays_however_long_the_silence():
-    op, start = walked_toward_the_fleet()
-    target = op.target
-    echo = DataExchange(sender="robot_1", stamp_s=101.0, operator=OperatorState(op.here, target, op.state.stamp_s))
-    step(op, 101.0, [Packet("robot_1", "operator", echo)])
-    step(op, 101.0 + 10 * op.config.return_latency_s)
-    assert op.target == target
-    assert not any(e.kind == "operator_regroup" for e in op.drain_events())
-
-
-def test_an_operator_told_nothing_new_by_the_robots_that_came_still_walks_back():
-    """Robots that came but still hold the older state do not count as an echo."""
-    op, start = walked_toward_the_fleet()
-    old = DataExchange(sender="robot_2", stamp_s=101.0, operator=OperatorState(start, start, 0.0))
-    step(op, 101.0, [Packet("robot_2", "operator", old)])
-    step(op, 101.0 + REGROUP_T_H * op.config.return_latency_s + 1.0)
-    assert op.target == start
+    op.desk.ring = list(ROBOTS)
+    meet = PlanEvent("meet", "robot_2", (5.0, 1.0), 200.0)
+    op.states["robot_1"] = RobotState("robot_1", (1.5, 1.0), 100.0, "spread", (meet,), "robot_2", "robot_2")
+    op._after_update("robot_1")
+    assert op.target == op.setup.start
+    back = PlanEvent("return", "operator", (1.0, 1.0), 100.0)
+    op.states["robot_1"] = RobotState("robot_1", (1.5, 1.0), 100.0, "messenger", (back, meet), "robot_2", "robot_2")
+    op._after_update("robot_1")
+    assert op.target[0] > op.here[0] + 0.5 * op.config.operator_step_m

@@ -75,9 +75,9 @@ def test_a_robot_that_misses_the_operator_twice_at_a_place_looks_for_it_elsewher
 
 
 def test_a_robot_looks_for_the_operator_where_it_stood_when_it_announced_its_walk():
-    """The walk may never have been heard by the fleet, and the operator
-    then walks back (operator.REGROUP_T_H); with no newer news, the place
-    it stood comes before older robot positions."""
+    """The operator may never have left (or walked back for a chain that
+    never came up); with no newer news, the place it stood comes before
+    older robot positions."""
     from flykites.agents.packets import OperatorState
     r = robot("robot_3", "robot_2", "robot_4")
     r.operator = r.operator_heard = OperatorState((4.0, 14.0), (14.0, 14.0), 100.0)   # stood, target

@@ -33,14 +33,6 @@ from .task_desk import DeskOptions, TaskDesk
 Point = Tuple[float, float]
 
 REPLY_COOLDOWN_S = 2.0
-# A walk of the operator's own choosing (III-B3 (II)) is told only to the
-# robot at hand, and its reply can be lost or come too late for a robot
-# passing by.  Robots echo the operator state they hold in their data: if no
-# robot has echoed the new target and none at all has been heard for
-# REGROUP_T_H x T_h, nobody is likely to know where the operator went (no
-# messenger came back for that long), so it walks back to the last target a
-# robot echoed, where the fleet looks for it (not in the paper).
-REGROUP_T_H = 3.0
 
 
 class FlyKitesOperator:
@@ -71,8 +63,6 @@ class FlyKitesOperator:
         self.desk = TaskDesk(self, script or {}, options)
         self.contacts_now: set = set()
         self._pending_walk: Optional[Point] = None
-        self.heard_target: Point = setup.start     # the newest target a robot echoed (or the desk told)
-        self.last_update_s = 0.0
 
     def known_map(self) -> np.ndarray:
         return self.knowledge.data
@@ -93,9 +83,6 @@ class FlyKitesOperator:
             elif isinstance(body, ChainPing):
                 self.desk.on_ping(body.task_id, body.origin_s)
         self.contacts_now = set(updated)
-        if updated:
-            self.last_update_s = self.now
-        self._regroup_if_unheard()
         if self.serves_tasks:
             self.desk.tick()
         for src in sorted(set(updated)):
@@ -115,8 +102,6 @@ class FlyKitesOperator:
     # -- data ---------------------------------------------------------------------
     def _absorb(self, src: str, data: DataExchange) -> None:
         self.knowledge.merge(data.map)
-        if data.operator is not None and data.operator.stamp_s >= self.state.stamp_s:
-            self.heard_target = self.target        # the robot holds our newest state
         self.returns[src] = self.now
         for name, t in data.returns:
             self.returns[name] = max(self.returns.get(name, -math.inf), t)
@@ -164,12 +149,17 @@ class FlyKitesOperator:
             self._follow_fleet()
 
     def _carries_news(self, src: str) -> bool:
-        """Whether robot ``src`` will take our new position to the fleet: it is
-        on the ring with a meeting ahead.  Walking away after the visit of a
-        robot that only waits here would leave the others heading for where
-        the operator used to be."""
+        """Whether robot ``src`` will take our new position to the fleet: a
+        messenger on its return ("upon each messenger's return", III-B3), on
+        the ring with a meeting ahead.  A returning robot keeps sending until
+        our answer reaches it (its return ends with our packet), so it leaves
+        with the new target; a robot only passing by may leave before our
+        answer (a soak run lost the operator for good that way), and one that
+        only waits here would leave the others heading for where the operator
+        used to be."""
         st = self.states.get(src)
-        return src in self.desk.ring and st is not None and any(e.kind == "meet" for e in st.plan)
+        return src in self.desk.ring and st is not None and any(e.kind == "meet" for e in st.plan) \
+            and any(e.kind == "return" for e in st.plan)
 
     # -- the human's actions (scripted in simulation, services in ROS) -------------------
     def confirm_task(self, task_id: int, duration_s: Optional[float] = None) -> bool:
@@ -206,7 +196,7 @@ class FlyKitesOperator:
         path = field.path_to(goal_robot)
         if not path:
             return
-        self._set_target(_point_along(path, self.config.operator_step_m))
+        self.set_target(_point_along(path, self.config.operator_step_m))
 
     def _follow_frontiers(self) -> None:
         """The fleet is around us but every frontier of our map lies beyond
@@ -231,33 +221,16 @@ class FlyKitesOperator:
             return
         path = field.path_to(tuple(frontiers[k].goal))
         if path:
-            self._set_target(_point_along(path, c.operator_step_m))
+            self.set_target(_point_along(path, c.operator_step_m))
 
     def set_target(self, target: Point) -> bool:
-        """Walk to ``target`` (the operator's "move" action; also the rviz goal).
-
-        A walk the desk or the human decides reaches the robots by the desk's
-        own means (the messenger that waits for the decision, a chain's
-        notice), so it counts as heard at once."""
-        self._set_target(target)
-        self.heard_target = self.target
-        return True
-
-    def _set_target(self, target: Point) -> None:
+        """Walk to ``target`` (the operator's "move" action; also the rviz goal)."""
         target = (float(target[0]), float(target[1]))
         self.target = target
         self.state = OperatorState(self.here, target, self.now)
         self._pending_walk = target
         self.log.add(self.now, "operator_move", target=target)
-
-    def _regroup_if_unheard(self) -> None:
-        """See REGROUP_T_H."""
-        if self.target == self.heard_target:
-            return
-        quiet_s = self.now - max(self.last_update_s, self.state.stamp_s)
-        if quiet_s > REGROUP_T_H * self.config.return_latency_s:
-            self.log.add(self.now, "operator_regroup", target=self.target, back_to=self.heard_target)
-            self.set_target(self.heard_target)
+        return True
 
     def _walk(self) -> List:
         target = self._pending_walk

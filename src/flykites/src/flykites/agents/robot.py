@@ -479,7 +479,7 @@ class FlyKitesRobot:
         newer = [[sp for sp in group if sp[0] > self.operator_heard.stamp_s] for group in (ends, asked, seen)]
         heard = [(self.operator_heard.stamp_s, self.operator_heard.target)]
         # Where it stood when it told the fleet that target: it may never
-        # have left (or walked back, see operator.REGROUP_T_H).
+        # have left (a walk for a chain that never came up ends there too).
         stood = [(self.operator_heard.stamp_s, self.operator_heard.point)]
         for _ in range(2):
             for group in newer + [stood, seen, heard]:
