@@ -394,3 +394,25 @@ def test_a_task_given_up_and_reopened_with_its_chain_at_once_gives_its_robot_the
     role = RelayAssignment(1, "robot_3", (2.0, 1.0), 0, ("robot_3", "robot_8"), 129.0)
     r._absorb(DataExchange("operator", 129.0, tasks=(again,), relays=(role,)))
     assert r.role is not None and r.role.task_id == 1 and 1 not in r.finished_tasks
+
+
+def test_a_task_robot_waits_on_the_operators_clock_when_its_task_is_planned_again():
+    """The operator restarts the task robot's wait when it reopens the task
+    (or re-plans it for a lost relay).  A robot that kept the start of its
+    first role gave up at once and went home while the operator still
+    waited for it: a 600 s stall in the soak."""
+    from flykites.agents.packets import RelayAssignment
+    r = robot("robot_6", "robot_5", "robot_7")
+    r.now = 1000.0
+    first = RelayAssignment(4, "robot_6", (3.0, 3.0), 0, ("robot_6", "robot_5"), 1000.0, wait_since_s=1000.0)
+    r._take_role(first)
+    assert r.ask_since_s == 1000.0
+    r.now = 1500.0
+    again = RelayAssignment(4, "robot_6", (3.0, 3.0), 0, ("robot_6", "robot_8"), 1500.0, wait_since_s=1500.0)
+    r._take_role(again)
+    assert r.ask_since_s == 1500.0
+    # a re-plan that keeps the operator's wait keeps ours
+    r.now = 1600.0
+    kept = RelayAssignment(4, "robot_6", (3.0, 3.0), 0, ("robot_6", "robot_3"), 1600.0, wait_since_s=1500.0)
+    r._take_role(kept)
+    assert r.ask_since_s == 1500.0

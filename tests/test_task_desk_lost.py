@@ -147,6 +147,7 @@ def test_a_relay_lost_in_an_assigned_chain_restarts_the_wait_of_the_task_robot()
     assert rec.status == "confirmed" and "robot_3" in op.desk.lost_robots()
     assigned_by_commit(op, "robot_4")
     assert rec.robot_wait_s == op.now
+    assert rec.roles["robot_2"].wait_since_s == op.now     # the robot gets the operator's clock
     op.now += 60.0                                  # past i_k's first limit: it still waits
     op.desk._replan_broken()
     assert rec.status == "assigned" and "robot_2" not in op.desk.lost_robots()

@@ -86,6 +86,9 @@ class RelayAssignment:
     index: int                         # 0 = the task robot i_k at p_k, 1..L = relays toward the operator
     chain: Tuple[str, ...] = ()        # i_k, i^1 .. i^L
     stamp_s: float = -1.0
+    # Index 0: when the operator started the task robot's wait for a chain
+    # (its give-up runs from there, the operator's limits too); -1 = unknown.
+    wait_since_s: float = -1.0
 
 
 @dataclass(frozen=True)

@@ -635,8 +635,14 @@ class FlyKitesRobot:
         if self.role is not None and self.role.stamp_s >= ra.stamp_s:
             return
         direct = self.role is not None or self.mode in ("relay", "task")
-        if ra.index == 0 and not (self.role is not None and self.role.index == 0 and
-                                  self.role.task_id == ra.task_id):
+        if ra.index == 0 and ra.wait_since_s >= 0.0:
+            # The operator's clock: it restarts the wait when it reopens the
+            # task or re-plans it for a lost relay, and keeps it through other
+            # re-plans; a robot on its own clock gave up while the operator
+            # still waited for it (a 600 s stall in the soak).
+            self.ask_since_s = ra.wait_since_s
+        elif ra.index == 0 and not (self.role is not None and self.role.index == 0 and
+                                    self.role.task_id == ra.task_id):
             self.ask_since_s = ra.stamp_s   # a re-plan of our own chain keeps the wait's start
         self.role = ra
         self.role_taken_s = self.now

@@ -571,7 +571,8 @@ class TaskDesk:
         op = self.op
         now = op.now
         ends = list(topo.anchors) or [topo.operator]
-        roles = {rec.robot: RelayAssignment(rec.task_id, rec.robot, rec.point, 0, rec.chain, now)}
+        roles = {rec.robot: RelayAssignment(rec.task_id, rec.robot, rec.point, 0, rec.chain, now,
+                                            wait_since_s=rec.robot_wait_s)}
         for i, name in enumerate(rec.chain[1:], start=1):
             roles[name] = RelayAssignment(rec.task_id, name, ends[min(i, len(ends)) - 1], i, rec.chain, now)
         rec.roles = roles
@@ -700,16 +701,17 @@ class TaskDesk:
         op = self.op
         now = op.now
         chain = (rec.robot,) + tuple(sorted(roles, key=lambda n: roles[n].index))
+        if rec.robot_wait_s < 0.0:
+            rec.robot_wait_s = now
         rec.roles = {n: RelayAssignment(rec.task_id, n, roles[n].anchor, roles[n].index, chain, now)
                      for n in roles}
-        rec.roles[rec.robot] = RelayAssignment(rec.task_id, rec.robot, rec.point, 0, chain, now)
+        rec.roles[rec.robot] = RelayAssignment(rec.task_id, rec.robot, rec.point, 0, chain, now,
+                                               wait_since_s=rec.robot_wait_s)
         rec.chain = chain
         rec.anchors = list(topo.anchors)
         rec.status = "assigned"
         rec.op_target = op_target
         rec.assigned_s = now
-        if rec.robot_wait_s < 0.0:
-            rec.robot_wait_s = now
         if op_target is not None and rec.op_from is None:
             rec.op_from = op.target   # kept through re-plans: where the fleet last knew the operator
             rec.walk_s = now

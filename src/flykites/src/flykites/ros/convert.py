@@ -206,13 +206,15 @@ def operator_state_from_msg(msg: fm.OperatorState) -> OperatorState:
 def relay_assignment_to_msg(relay: RelayAssignment) -> fm.RelayAssignment:
     return fm.RelayAssignment(task_id=int(relay.task_id), robot=relay.robot,
                               anchor=point_to_msg(relay.anchor), index=int(relay.index),
-                              chain=list(relay.chain), stamp_s=float(relay.stamp_s))
+                              chain=list(relay.chain), stamp_s=float(relay.stamp_s),
+                              wait_since_s=float(relay.wait_since_s))
 
 
 def relay_assignment_from_msg(msg: fm.RelayAssignment) -> RelayAssignment:
     return RelayAssignment(task_id=int(msg.task_id), robot=msg.robot,
                            anchor=point_from_msg(msg.anchor), index=int(msg.index),
-                           chain=tuple(msg.chain), stamp_s=float(msg.stamp_s))
+                           chain=tuple(msg.chain), stamp_s=float(msg.stamp_s),
+                           wait_since_s=float(msg.wait_since_s))
 
 
 def ring_change_to_msg(change: RingChange) -> fm.RingChange:
