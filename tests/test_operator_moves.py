@@ -44,7 +44,6 @@ def test_operator_stays_when_a_frontier_is_within_a_round_trip():
     assert not any(e.kind == "operator_move" for e in op.log.drain())
 
 
-
 def test_the_operator_walks_on_a_messengers_return_not_for_a_robot_passing_by():
     """III-B3: "upon each messenger's return".  A returning robot keeps
     sending until our answer reaches it, so it leaves with the new target; a

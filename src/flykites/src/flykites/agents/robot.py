@@ -25,8 +25,8 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ..config import Config
-from ..spread.coordination import EXCHANGE_S, next_meeting
 from ..nav import GraphPool
+from ..spread.coordination import EXCHANGE_S, next_meeting
 from .base import Driver, EventLog, MapKnowledge, distance
 from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
 from .packets import (ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState, PlanEvent,

@@ -665,7 +665,7 @@ class TaskDesk:
             # holding at their own tasks find the operator through the chain).
             return False
         L = topo.n_relays
-        candidates = self._candidates(messenger, L, rec.robot)
+        candidates = self._candidates(messenger, L, unfree)
         if len(candidates) < L:
             return False
         roles = self._assign_roles(rec, candidates, topo.anchors)
@@ -726,13 +726,13 @@ class TaskDesk:
                    anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
                    operator_moves=op_target is not None)
 
-    def _candidates(self, messenger: str, count: int, task_robot: str) -> List[str]:
-        """III-B2: the messenger and the robots that follow it on the ring.
-        A messenger off the ring (it is rejoining) offers the free robots in
-        ring order instead; the bottleneck assignment then picks among them."""
+    def _candidates(self, messenger: str, count: int, exclude: Set[str]) -> List[str]:
+        """III-B2: the messenger and the robots that follow it on the ring,
+        none of ``exclude`` (:meth:`_unfree`).  A messenger off the ring (it
+        is rejoining) offers the free robots in ring order instead; the
+        bottleneck assignment then picks among them."""
         if count <= 0:
             return []
-        exclude = self._unfree(task_robot)
         if self.options.serve_after_exploration:
             # After exploration there are no ring meetings left to carry the
             # decision: take robots the operator heard from recently.
