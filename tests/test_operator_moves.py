@@ -5,7 +5,7 @@ import numpy as np
 
 from flykites.agents.interface import MissionSetup
 from flykites.agents.operator import FlyKitesOperator
-from flykites.agents.packets import RobotState
+from flykites.agents.packets import DataExchange, OperatorState, PlanEvent, RobotState
 from flykites.config import Config
 
 ROBOTS = ("robot_1", "robot_2")
@@ -34,29 +34,86 @@ def test_operator_walks_toward_a_frontier_beyond_a_round_trip_of_t_h():
     c = op.config
     assert op.target[0] > op.here[0] + 0.5 * c.operator_step_m     # it walks east ...
     assert np.hypot(op.target[0] - op.here[0], op.target[1] - op.here[1]) <= c.operator_step_m + 1e-6
-    assert any(e.kind == "operator_move" for e in op.log.drain())
+    assert any(e.kind == "operator_announce" for e in op.log.drain())
 
 
 def test_operator_stays_when_a_frontier_is_within_a_round_trip():
     op = operator_in_corridor(known_m=10.0)
     op._follow_fleet()
     assert op.target == op.setup.start
-    assert not any(e.kind == "operator_move" for e in op.log.drain())
+    assert not any(e.kind in ("operator_announce", "operator_move") for e in op.log.drain())
 
 
-def test_the_operator_walks_on_a_messengers_return_not_for_a_robot_passing_by():
-    """III-B3: "upon each messenger's return".  A returning robot keeps
-    sending until our answer reaches it, so it leaves with the new target; a
-    soak run lost the operator for good after walking on the update of a
-    robot that passed by and missed the answer."""
-    from flykites.agents.packets import PlanEvent
-    op = operator_in_corridor(known_m=30.0)
+def _ring_robot_visits(op: FlyKitesOperator, stamp_s: float) -> None:
     op.desk.ring = list(ROBOTS)
-    meet = PlanEvent("meet", "robot_2", (5.0, 1.0), 200.0)
-    op.states["robot_1"] = RobotState("robot_1", (1.5, 1.0), 100.0, "spread", (meet,), "robot_2", "robot_2")
+    meet = PlanEvent("meet", "robot_2", (5.0, 1.0), stamp_s + 100.0)
+    op.states["robot_1"] = RobotState("robot_1", (1.5, 1.0), stamp_s, "spread", (meet,), "robot_2", "robot_2")
+
+
+def _data_from(op: FlyKitesOperator, operator_state) -> DataExchange:
+    return DataExchange(sender="robot_1", stamp_s=op.now, map=None, states=(op.states["robot_1"],),
+                        returns=(), tasks=(), operator=operator_state)
+
+
+def test_the_operator_walks_only_once_a_robot_echoes_its_new_target():
+    """A robot passing by may leave before our answer reaches it (a soak run
+    lost the operator for good that way): the new target is told at once,
+    the walk starts only when a robot's data holds it."""
+    op = operator_in_corridor(known_m=30.0)
+    _ring_robot_visits(op, op.now)
     op._after_update("robot_1")
-    assert op.target == op.setup.start
-    back = PlanEvent("return", "operator", (1.0, 1.0), 100.0)
-    op.states["robot_1"] = RobotState("robot_1", (1.5, 1.0), 100.0, "messenger", (back, meet), "robot_2", "robot_2")
+    told = op.state
+    assert told.target[0] > op.here[0] + 0.5 * op.config.operator_step_m
+    assert op.data_packet().operator == told          # our answer carries it
+    assert op._pending_walk is None                   # ... but we stand
+    op.now += 2.0
+    op._absorb("robot_1", _data_from(op, OperatorState((1.0, 1.0), (1.0, 1.0), 0.0)))   # an old copy
+    assert op._pending_walk is None
+    op._absorb("robot_1", _data_from(op, told))       # the echo
+    assert op._pending_walk == told.target
+
+
+def test_an_unechoed_announcement_is_replaced_after_t_h_not_before():
+    op = operator_in_corridor(known_m=30.0)
+    _ring_robot_visits(op, op.now)
     op._after_update("robot_1")
-    assert op.target[0] > op.here[0] + 0.5 * op.config.operator_step_m
+    first = op.state
+    op.now += 10.0
+    _ring_robot_visits(op, op.now)
+    op._after_update("robot_1")
+    assert op.state == first                          # still told, nobody echoed yet
+    op.now += op.config.return_latency_s
+    _ring_robot_visits(op, op.now)
+    op._after_update("robot_1")
+    assert op.state.stamp_s == op.now and op._pending_walk is None
+
+
+def test_a_walk_the_operator_is_asked_for_starts_at_once():
+    op = operator_in_corridor(known_m=30.0)
+    _ring_robot_visits(op, op.now)
+    op._after_update("robot_1")
+    op.set_target((8.0, 1.0))
+    assert op._pending_walk == (8.0, 1.0) and op._announced is None
+
+
+def test_a_robot_told_a_new_target_echoes_it_at_once_and_the_operator_goes():
+    from types import SimpleNamespace
+
+    from flykites.agents.interface import OPERATOR, NavStatus, Packet, Send
+    from flykites.agents.robot import FlyKitesRobot
+    op = operator_in_corridor(known_m=30.0)
+    _ring_robot_visits(op, op.now)
+    op._after_update("robot_1")
+    rob = FlyKitesRobot("robot_1", op.setup, Config())
+    rob.now = op.now
+    obs = SimpleNamespace(nav=NavStatus.IDLE, neighbours=frozenset({OPERATOR}))
+    out = []
+    rob._on_packet(Packet(OPERATOR, "robot_1", op.data_packet()), obs, out)
+    echoes = [a.packet.body for a in out if isinstance(a, Send) and a.packet.dst == OPERATOR
+              and isinstance(a.packet.body, DataExchange)]
+    assert len(echoes) == 1 and echoes[0].operator == op.state
+    op._absorb("robot_1", echoes[0])
+    assert op._pending_walk == op.state.target
+    out = []
+    rob._on_packet(Packet(OPERATOR, "robot_1", op.data_packet()), obs, out)     # nothing new: no echo
+    assert not [a for a in out if isinstance(a, Send) and a.packet.dst == OPERATOR]

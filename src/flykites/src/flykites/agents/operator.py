@@ -7,8 +7,11 @@ and may walk (III-B3):
 * (II) toward the fleet, so messengers have shorter returns: after an
   update, if the newest known robot positions are on average farther than
   ``2 * operator_step_m``, it walks up to ``operator_step_m`` along its own
-  map toward them.  Its new target is told to the messenger standing next
-  to it, which spreads it (robots go to the newest target they know).
+  map toward them.  Its new target is told to the robot standing next
+  to it, which spreads it (robots go to the newest target they know).  The
+  operator starts the walk only once a robot's data echoes the new target
+  (:meth:`FlyKitesOperator._announce`): a robot passing by may leave before
+  the answer reaches it, and then nobody would know where the operator went.
   When the fleet is around it but every frontier lies beyond a round trip
   of T_h, it walks toward the nearest frontier instead.
 
@@ -63,6 +66,7 @@ class FlyKitesOperator:
         self.desk = TaskDesk(self, script or {}, options)
         self.contacts_now: set = set()
         self._pending_walk: Optional[Point] = None
+        self._announced: Optional[Point] = None     # a walk of our own, told but not yet echoed
 
     def known_map(self) -> np.ndarray:
         return self.knowledge.data
@@ -102,6 +106,10 @@ class FlyKitesOperator:
     # -- data ---------------------------------------------------------------------
     def _absorb(self, src: str, data: DataExchange) -> None:
         self.knowledge.merge(data.map)
+        if self._announced is not None and data.operator is not None and \
+                data.operator.stamp_s >= self.state.stamp_s:
+            # A robot holds our announced target and will spread it: go.
+            self._pending_walk, self._announced = self._announced, None
         self.returns[src] = self.now
         for name, t in data.returns:
             self.returns[name] = max(self.returns.get(name, -math.inf), t)
@@ -144,22 +152,19 @@ class FlyKitesOperator:
             self.desk.tighten_chains(src)
             self.desk.try_assign(src)
         busy = bool(self.desk.standing_chains())
+        told = self._announced is not None and self.now - self.state.stamp_s < self.config.return_latency_s
         if self.move_enabled and self.desk.options.operator_moves and not busy and self._pending_walk is None \
-                and self._carries_news(src):
+                and not told and self._carries_news(src):
             self._follow_fleet()
 
     def _carries_news(self, src: str) -> bool:
-        """Whether robot ``src`` will take our new position to the fleet: a
-        messenger on its return ("upon each messenger's return", III-B3), on
-        the ring with a meeting ahead.  A returning robot keeps sending until
-        our answer reaches it (its return ends with our packet), so it leaves
-        with the new target; a robot only passing by may leave before our
-        answer (a soak run lost the operator for good that way), and one that
-        only waits here would leave the others heading for where the operator
-        used to be."""
+        """Whether robot ``src`` can take our new position to the fleet: it is
+        on the ring with a meeting ahead.  Walking away after the visit of a
+        robot that only waits here would leave the others heading for where
+        the operator used to be.  (The walk itself waits for the echo, see
+        :meth:`_announce`.)"""
         st = self.states.get(src)
-        return src in self.desk.ring and st is not None and any(e.kind == "meet" for e in st.plan) \
-            and any(e.kind == "return" for e in st.plan)
+        return src in self.desk.ring and st is not None and any(e.kind == "meet" for e in st.plan)
 
     # -- the human's actions (scripted in simulation, services in ROS) -------------------
     def confirm_task(self, task_id: int, duration_s: Optional[float] = None) -> bool:
@@ -196,7 +201,7 @@ class FlyKitesOperator:
         path = field.path_to(goal_robot)
         if not path:
             return
-        self.set_target(_point_along(path, self.config.operator_step_m))
+        self._announce(_point_along(path, self.config.operator_step_m))
 
     def _follow_frontiers(self) -> None:
         """The fleet is around us but every frontier of our map lies beyond
@@ -221,22 +226,39 @@ class FlyKitesOperator:
             return
         path = field.path_to(tuple(frontiers[k].goal))
         if path:
-            self.set_target(_point_along(path, c.operator_step_m))
+            self._announce(_point_along(path, c.operator_step_m))
 
     def set_target(self, target: Point) -> bool:
-        """Walk to ``target`` (the operator's "move" action; also the rviz goal)."""
+        """Walk to ``target`` now (the operator's "move" action; also the rviz
+        goal, and the desk's walks along a relay topology)."""
         target = (float(target[0]), float(target[1]))
         self.target = target
         self.state = OperatorState(self.here, target, self.now)
         self._pending_walk = target
-        self.log.add(self.now, "operator_move", target=target)
+        self._announced = None
         return True
+
+    def _announce(self, target: Point) -> None:
+        """A walk of our own choosing (III-B3 (II)): tell ``target`` in our
+        answers, but start walking only once a robot's data echoes it (see
+        :meth:`_absorb`; not in the paper).  A robot passing by may leave
+        before our answer reaches it; a soak run lost the operator for good
+        when it walked away on such a visit.  Until the echo we stay where
+        we stood, where robots that heard the target but miss us look too
+        (:meth:`FlyKitesRobot._search_operator`).  An announcement nobody
+        echoed for T_h is replaced by the next one."""
+        target = (float(target[0]), float(target[1]))
+        self.target = target
+        self.state = OperatorState(self.here, target, self.now)
+        self._announced = target
+        self.log.add(self.now, "operator_announce", target=target)
 
     def _walk(self) -> List:
         target = self._pending_walk
         if target is None:
             return []
         self._pending_walk = None
+        self.log.add(self.now, "operator_move", target=target)
         action = self.driver.go(self.here, target, self.now)
         if action is None:
             self.target = self.here

@@ -288,12 +288,17 @@ class FlyKitesRobot:
         body = packet.body
         src = packet.src
         if isinstance(body, DataExchange):
+            told_s = self.operator.stamp_s
             self._absorb(body)
             self.last_contact[src] = self.now
             self.heard[src] = max(self.heard.get(src, -1.0), body.stamp_s)
             self.partner_heard[src] = max(self.partner_heard.get(src, -1.0), body.heard_s)
             if src == OPERATOR:
                 self._returned(actions)
+                if self.operator.stamp_s > told_s:
+                    # It told us a new target: echo at once, it walks only
+                    # once a robot holds the target (FlyKitesOperator._announce).
+                    self._send_data(OPERATOR, actions, meeting_with=OPERATOR)
             hs = self.handshake
             if hs is not None and hs.partner == src:
                 hs.got_data = True
