@@ -245,3 +245,45 @@ def test_a_waiting_robot_the_ring_still_lists_is_not_inserted_twice():
     op.desk.insert_waiting("robot_1")
     assert sorted(op.desk.ring) == sorted(ROBOTS) and len(op.desk.ring) == 4
     assert op.desk.ring[:2] == ["robot_1", "robot_3"] and op.desk.waiting == []
+
+
+def first_relay_holds(op: FlyKitesOperator, rec, from_s: float, to_s: float, task_robot_news_s=None) -> None:
+    """robot_3 (the first relay, anchor (2.5, 2.5)) reports itself at its
+    anchor every 30 s from ``from_s`` to ``to_s``; with ``task_robot_news_s``
+    its data also carry news of i_k that old (linked robots exchange data)."""
+    t = from_s
+    while t <= to_s:
+        op.now = t
+        op.states["robot_3"] = RobotState("robot_3", (2.5, 2.5), t, "relay", (), "", "")
+        if task_robot_news_s is not None:
+            op.states["robot_2"] = RobotState("robot_2", (3.0, 3.0), t - task_robot_news_s, "task", (), "", "")
+        op.desk._replan_broken()
+        t += 30.0
+
+
+def test_a_task_robot_gone_from_p_k_while_its_first_relay_holds_the_anchor_is_presumed_lost():
+    """cave_fingers soak run 9: i_k died while its chain formed, and the
+    relays held their anchors for 16 T_h."""
+    from flykites.agents.task_desk import TASK_ROBOT_ABSENT_T_H
+    op, rec = chain_assigned_at_10s()
+    absent_s = TASK_ROBOT_ABSENT_T_H * op.config.return_latency_s
+    op.states["robot_2"] = RobotState("robot_2", (3.0, 3.0), 20.0, "task", (), "", "")   # at p_k, then it died
+    first_relay_holds(op, rec, 40.0, 40.0 + absent_s - 30.0)
+    assert rec.status == "assigned"
+    first_relay_holds(op, rec, 40.0 + absent_s, 40.0 + absent_s)
+    assert rec.status == "unservable" and "robot_2" in rec.reason
+    assert not op.desk.busy
+
+
+def test_a_task_robot_the_first_relay_hears_of_is_not_presumed_lost():
+    op, rec = chain_assigned_at_10s()
+    first_relay_holds(op, rec, 40.0, 40.0 + 20.0 * op.config.return_latency_s, task_robot_news_s=30.0)
+    assert rec.status == "assigned"
+
+
+def test_a_task_robot_that_may_not_know_its_role_yet_is_not_presumed_lost_by_its_first_relay():
+    """Last heard of exploring 9 m from p_k (out of link): it comes when the decision reaches it."""
+    op, rec = chain_assigned_at_10s()
+    op.states["robot_2"] = RobotState("robot_2", (3.0, 12.0), 20.0, "spread", (), "robot_1", "robot_3")
+    first_relay_holds(op, rec, 40.0, 40.0 + 10.0 * op.config.return_latency_s)
+    assert rec.status == "assigned"

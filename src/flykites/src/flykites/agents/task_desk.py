@@ -52,6 +52,11 @@ TIGHT_LINK_MARGIN = 0.7   # ... and within 70 % once the chain has dropped pings
 WALK_BACK_T_H = 8.0       # an operator nobody reached for this many T_h after walking for a chain walks back
 WALK_KNOWN_S = 30.0       # ... unless a robot reached it this long after the walk began (the messenger has left)
 NOTICE_S = 5.0            # an end-of-task or re-plan notice is sent down the chain for this long
+# The first relay of a forming chain holds an anchor linked to p_k, where i_k
+# waits; linked robots exchange data every spontaneous cooldown (30 s), and
+# the chain carries it here.  A relay that stood there this many T_h with
+# no news of i_k since means i_k is gone (it died or is stuck elsewhere).
+TASK_ROBOT_ABSENT_T_H = 3.0
 
 
 @dataclass
@@ -88,6 +93,9 @@ class TaskRecord:
     # The wait for i_k at p_k counts from its first chain (re-plans keep it)
     # or from when it was last heard of; -1 until then and once i_k came home.
     robot_wait_s: float = -1.0
+    # Stamp of the first state of the chain's first relay seen holding its
+    # anchor (mode "relay") for the current roles; -1 while it is not there.
+    first_relay_at_s: float = -1.0
 
     def news(self, now: float) -> TaskNews:
         return TaskNews(self.task_id, self.point, self.robot, self.priority, self.status,
@@ -255,6 +263,9 @@ class TaskDesk:
             heard = self._last_heard(name)
             task = self.tasks.get(self.busy[name]) if name in self.busy else None
             if task is not None and name == task.robot:
+                if task.status == "assigned" and self._task_robot_absent(task):
+                    lost.append(name)
+                    continue
                 # i_k waits at p_k from the first chain it was given: re-plans
                 # (relays that gave up) must not keep a dead i_k alive forever.
                 heard = max(heard, task.robot_wait_s)
@@ -278,6 +289,39 @@ class TaskDesk:
             if op.now - heard > limit:
                 lost.append(name)
         return lost
+
+    def _task_robot_absent(self, rec: TaskRecord) -> bool:
+        """i_k is gone (dead, or stuck elsewhere): by the news of it, it was
+        at p_k or on its way there with its role, due long ago; the chain's
+        first relay has held its anchor, linked to p_k, for
+        TASK_ROBOT_ABSENT_T_H x T_h since then, by its own states; and the
+        operator has had no news of i_k for that long (not in the paper:
+        without this the relays of a dead i_k hold their anchors for
+        RELAY_GIVE_UP_T_H x T_h).  A wrong guess costs little: the task
+        reopens when i_k is heard of (:meth:`_reopen_heard`)."""
+        if len(rec.chain) < 2 or rec.chain[1] not in rec.roles:
+            return False
+        op = self.op
+        first = op.states.get(rec.chain[1])
+        role = rec.roles[rec.chain[1]]
+        at_anchor = first is not None and first.mode == "relay" and first.stamp_s >= role.stamp_s and \
+            math.hypot(first.point[0] - role.anchor[0], first.point[1] - role.anchor[1]) <= 0.5
+        if not at_anchor:
+            rec.first_relay_at_s = -1.0
+            return False
+        if rec.first_relay_at_s < 0.0:
+            rec.first_relay_at_s = first.stamp_s
+        task_robot = op.states.get(rec.robot)
+        if task_robot is None:
+            return False
+        away_m = math.hypot(task_robot.point[0] - rec.point[0], task_robot.point[1] - rec.point[1])
+        if away_m > op.config.link_range_m and task_robot.mode not in ("transition", "task"):
+            return False          # it may not know of its role yet: it explores, it will come
+        # Due at p_k: a way twice the straight line (as for an unknown way home).
+        due_s = task_robot.stamp_s + 2.0 * away_m / op.config.robot_speed_mps
+        absent_s = TASK_ROBOT_ABSENT_T_H * op.config.return_latency_s
+        return first.stamp_s - max(rec.first_relay_at_s, due_s) >= absent_s and \
+            self._last_heard(rec.robot) < first.stamp_s - absent_s
 
     def _replan_broken(self) -> None:
         """An assigned chain with a lost member never comes up: plan it again.
