@@ -32,15 +32,16 @@ def test_operator_walks_toward_a_frontier_beyond_a_round_trip_of_t_h():
     op = operator_in_corridor(known_m=30.0)
     op._follow_fleet()
     c = op.config
-    assert op.target[0] > op.here[0] + 0.5 * c.operator_step_m     # it walks east ...
-    assert np.hypot(op.target[0] - op.here[0], op.target[1] - op.here[1]) <= c.operator_step_m + 1e-6
+    told = op.state.target
+    assert told[0] > op.here[0] + 0.5 * c.operator_step_m     # it walks east ...
+    assert np.hypot(told[0] - op.here[0], told[1] - op.here[1]) <= c.operator_step_m + 1e-6
     assert any(e.kind == "operator_announce" for e in op.log.drain())
 
 
 def test_operator_stays_when_a_frontier_is_within_a_round_trip():
     op = operator_in_corridor(known_m=10.0)
     op._follow_fleet()
-    assert op.target == op.setup.start
+    assert op.state.target == op.setup.start
     assert not any(e.kind in ("operator_announce", "operator_move") for e in op.log.drain())
 
 
@@ -65,12 +66,28 @@ def test_the_operator_walks_only_once_a_robot_echoes_its_new_target():
     told = op.state
     assert told.target[0] > op.here[0] + 0.5 * op.config.operator_step_m
     assert op.data_packet().operator == told          # our answer carries it
-    assert op._pending_walk is None                   # ... but we stand
+    assert op._pending_walk is None and op.target == op.here   # ... but we stand
     op.now += 2.0
     op._absorb("robot_1", _data_from(op, OperatorState((1.0, 1.0), (1.0, 1.0), 0.0)))   # an old copy
     assert op._pending_walk is None
     op._absorb("robot_1", _data_from(op, told))       # the echo
-    assert op._pending_walk == told.target
+    assert op._pending_walk == told.target == op.target
+
+
+def test_a_told_walk_is_dropped_when_a_chain_is_planned_from_where_the_operator_stands():
+    """A soak run: the echo came after a chain was assigned, the operator
+    walked, and the chain's top link flickered for the rest of the task."""
+    from flykites.agents.task_desk import TaskRecord
+    op = operator_in_corridor(known_m=30.0)
+    _ring_robot_visits(op, op.now)
+    op._after_update("robot_1")
+    told = op.state
+    op.desk.tasks[7] = TaskRecord(7, (20.0, 1.0), "robot_2", 1.0, 30.0, status="assigned")
+    op.now += 1.0
+    op._drop_announcement_for_chains()
+    assert op.state.target == op.here and op.state.stamp_s > told.stamp_s     # the robots learn we stay
+    op._absorb("robot_1", _data_from(op, told))       # a late echo of the old target
+    assert op._pending_walk is None and op.target == op.here
 
 
 def test_an_unechoed_announcement_is_replaced_after_t_h_not_before():

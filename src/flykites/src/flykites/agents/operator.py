@@ -92,6 +92,7 @@ class FlyKitesOperator:
         for src in sorted(set(updated)):
             self.log.add(self.now, "operator_update", robot=src)
             self._after_update(src)
+        self._drop_announcement_for_chains()
         for src in sorted(set(updated)):
             if self.now - self.last_reply.get(src, -math.inf) >= REPLY_COOLDOWN_S:
                 actions.append(Send(Packet(OPERATOR, src, self.data_packet())))
@@ -109,7 +110,8 @@ class FlyKitesOperator:
         if self._announced is not None and data.operator is not None and \
                 data.operator.stamp_s >= self.state.stamp_s:
             # A robot holds our announced target and will spread it: go.
-            self._pending_walk, self._announced = self._announced, None
+            self.target = self._pending_walk = self._announced
+            self._announced = None
         self.returns[src] = self.now
         for name, t in data.returns:
             self.returns[name] = max(self.returns.get(name, -math.inf), t)
@@ -238,6 +240,18 @@ class FlyKitesOperator:
         self._announced = None
         return True
 
+    def _drop_announcement_for_chains(self) -> None:
+        """A chain planned from where we stand (or standing) while a walk of
+        our own was told but not yet begun: the walk would stretch its top
+        link, so stay, and tell the robots so from now on (the newest
+        operator state wins; robots that heard the walk look here too)."""
+        if self._announced is None or not self.desk.standing_chains():
+            return
+        self._announced = None
+        self.target = self.here
+        self.state = OperatorState(self.here, self.here, self.now)
+        self.log.add(self.now, "operator_announce_dropped")
+
     def _announce(self, target: Point) -> None:
         """A walk of our own choosing (III-B3 (II)): tell ``target`` in our
         answers, but start walking only once a robot's data echoes it (see
@@ -248,7 +262,8 @@ class FlyKitesOperator:
         (:meth:`FlyKitesRobot._search_operator`).  An announcement nobody
         echoed for T_h is replaced by the next one."""
         target = (float(target[0]), float(target[1]))
-        self.target = target
+        # self.target (where the desk plans chains from) moves only with the
+        # walk: until then we stand here.
         self.state = OperatorState(self.here, target, self.now)
         self._announced = target
         self.log.add(self.now, "operator_announce", target=target)

@@ -578,7 +578,13 @@ class TaskDesk:
             if not on_ring and now < rec.tighten_retry_s:
                 continue
             others = self.standing_chains(besides=rec)
-            topo = self._topology(rec, fresh_map=True, margin=TIGHT_LINK_MARGIN)
+            # Planned from where the operator will stand: a walk it is on
+            # goes on (a chain planned mid-walk had its top link at the range
+            # limit when the walk ended, and flickered for good).
+            op = self.op
+            walking = math.hypot(op.here[0] - op.target[0], op.here[1] - op.target[1]) > 0.5
+            topo = self._topology(rec, fresh_map=True, margin=TIGHT_LINK_MARGIN,
+                                  origin=op.target if walking else None)
             relays = list(rec.chain[1:])
             if topo is None:
                 rec.tighten = False
