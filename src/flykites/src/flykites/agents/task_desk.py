@@ -199,6 +199,17 @@ class TaskDesk:
         if rec is None or rec.status not in ("assigned", "active"):
             return
         now = self.op.now
+        op = self.op
+        if rec.ping_since is None and math.hypot(op.here[0] - op.target[0], op.here[1] - op.target[1]) > 0.5:
+            # Still walking to the place the chain was planned for: its top
+            # link is at the range limit on the way and comes and goes, so
+            # T_k starts only there (a soak run counted from such a ping,
+            # ended 3 s before the true chain had stood for T_k, and the task
+            # was never served).
+            rec.last_ping = now
+            if origin_s is not None:
+                rec.last_origin = max(rec.last_origin, origin_s)
+            return
         if rec.ping_since is None:
             rec.ping_since = now
             rec.status = "active"
