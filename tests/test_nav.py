@@ -152,6 +152,44 @@ def test_corridor_narrower_than_the_robot_is_not_passed(stride, gap, passable):
         assert math.isinf(d) and path is None
 
 
+def door_map(open_door: bool = True) -> np.ndarray:
+    """Two rooms split by a wall five cells thick (columns 18-22) with a door
+    of three cells (rows 17-19): for a robot of one cell's radius only row 18
+    is traversable in it, which holds no lattice node at stride 3 (node rows
+    1, 4, ..., 16, 19), and no lattice edge (three cells long) spans the wall."""
+    m = walled(40, 41)
+    m[:, 18:23] = 100
+    if open_door:
+        m[17:20, 18:23] = 0
+    return m
+
+
+def test_a_door_narrower_than_the_lattice_is_passed_through_a_fine_bridge():
+    from flykites.nav import cut_passages
+    m = door_map()
+    nav = NavGraph(m, RES, ORIGIN, radius_m=0.1, stride=3)
+    lattice_nodes = int((nav.node_index >= 0).sum())
+    assert nav.n_nodes > lattice_nodes                           # the bridge's inner cells
+    inner = nav.node_cells[lattice_nodes:]
+    in_wall = (inner[:, 1] >= 18) & (inner[:, 1] <= 22)
+    assert in_wall.sum() == 5 and (inner[in_wall, 0] == 18).all()   # through the door's one traversable row
+    a, b = center((10, 8)), center((30, 32))
+    path = nav.path(a, b)
+    assert path is not None and path_is_clear(nav.trav, path, RES, ORIGIN)
+    exact = NavGraph(m, RES, ORIGIN, radius_m=0.1, stride=1).distance(a, b)
+    assert exact <= nav.distance(a, b) <= 1.25 * exact          # the lattice approaches the door in steps
+    # the lattice alone has the two rooms apart; once bridged there is nothing left to bridge
+    lattice_only = nav.graph[:lattice_nodes, :lattice_nodes]
+    assert len(cut_passages(nav.trav, nav.node_cells[:lattice_nodes], lattice_only, margin_cells=6)) == 1
+    assert cut_passages(nav.trav, nav.node_cells, nav.graph, margin_cells=6) == []
+
+
+def test_no_bridge_through_a_closed_wall():
+    nav = NavGraph(door_map(open_door=False), RES, ORIGIN, radius_m=0.1, stride=3)
+    assert nav.n_nodes == int((nav.node_index >= 0).sum())
+    assert math.isinf(nav.distance(center((10, 8)), center((30, 32))))
+
+
 # -- accuracy of the lattice -------------------------------------------------------------------
 def _pairwise(m, n_points, seed):
     exact = NavGraph(m, RES, ORIGIN, radius_m=0.15, stride=1)

@@ -87,16 +87,23 @@ def test_graph_equals_the_plain_construction(stride, seed):
     m = random_map(seed, 41, 37)
     nav = NavGraph(m, RES, ORIGIN, radius_m=0.12, stride=stride)
     nodes, edges = reference_edges(nav.trav, stride)
-    assert [tuple(c) for c in nav.node_cells.tolist()] == nodes
+    n = len(nodes)          # the lattice's nodes come first, a bridge's inner cells after them
+    assert [tuple(c) for c in nav.node_cells[:n].tolist()] == nodes
     coo = nav.graph.tocoo()
     got = {(tuple(nav.node_cells[a]), tuple(nav.node_cells[b])): d
-           for a, b, d in zip(coo.row, coo.col, coo.data)}
+           for a, b, d in zip(coo.row, coo.col, coo.data) if a < n and b < n}
     assert got.keys() == edges.keys()
     for key, d in edges.items():
         assert got[key] == pytest.approx(d, abs=1e-12)
-    # row v lists v's neighbours in direction order (the order dijkstra visits them)
-    for v in range(0, nav.n_nodes, 7):
-        row = nav.graph.indices[nav.graph.indptr[v]:nav.graph.indptr[v + 1]]
+    # bridge edges (cut_passages): one fine step between traversable cells, of its length
+    for a, b, d in zip(coo.row, coo.col, coo.data):
+        if a >= n or b >= n:
+            step = np.abs(nav.node_cells[a] - nav.node_cells[b])
+            assert step.max() == 1 and nav.trav[tuple(nav.node_cells[a])] and nav.trav[tuple(nav.node_cells[b])]
+            assert d == pytest.approx(RES * math.hypot(*step), abs=1e-12)
+    # row v lists v's lattice neighbours in direction order (the order dijkstra visits them)
+    for v in range(0, n, 7):
+        row = [u for u in nav.graph.indices[nav.graph.indptr[v]:nav.graph.indptr[v + 1]] if u < n]
         dirs = []
         for u in row:
             d = (nav.node_cells[u] - nav.node_cells[v]) // stride

@@ -22,10 +22,12 @@ from functools import lru_cache
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from .grid import FREE, OCCUPIED
+from .world.raster import grid_graph
 
 Point = Tuple[float, float]
 CacheEntry = Tuple[float, np.ndarray, Optional[np.ndarray]]  # (limit_m, distances, predecessors)
@@ -92,6 +94,99 @@ def traversable(map_data: np.ndarray, radius_cells: float) -> np.ndarray:
         blocked[dr:] |= run[:-dr]
         blocked[:-dr] |= run[dr:]
     return free & ~blocked
+
+
+def cut_passages(trav: np.ndarray, node_cells: np.ndarray, graph: csr_matrix,
+                 margin_cells: int, max_bridges: int = 16) -> List[np.ndarray]:
+    """Fine-grid paths that join lattice components the fine grid connects.
+
+    A lattice of nodes every few cells misses a passage (a door, a gap
+    between two walls) narrower than its spacing: the room behind it is a
+    separate component of the lattice although the robot fits through.  For
+    each lattice component that shares a component of ``trav`` with a larger
+    one (at most ``max_bridges``, largest first), the shortest 8-connected
+    path on ``trav`` without corner cutting from its nodes to a node of
+    another lattice component, searched within the component's bounding box
+    grown by ``margin_cells`` (then 4 and 16 times that, then the whole fine
+    component's box: a passage may be a long thin corridor).  Components of
+    ``trav`` are 4-connected, which joins exactly the cells that such paths
+    join (a diagonal step without corner cutting has a 4-connected detour).
+
+    Args:
+        trav: bool (H, W) traversable mask.
+        node_cells: int (n, 2) fine [row, col] of the lattice nodes.
+        graph: the lattice's CSR (n, n).
+        margin_cells: how far (cells) beyond a component's nodes to look first.
+        max_bridges: at most this many paths.
+
+    Returns:
+        paths, each int (k, 2) fine [row, col], k >= 2, from a node cell of
+        one component to a node cell of another.  Empty when the lattice is
+        connected wherever the fine grid is (the common case costs one
+        connected-components pass on the lattice, no labelling).
+    """
+    n = node_cells.shape[0]
+    if n == 0:
+        return []
+    count, comp = connected_components(graph, directed=False)
+    if count == 1:
+        return []
+    fine, _ = ndimage.label(trav)
+    boxes: List = []          # bounding boxes of the fine components, found only when needed
+    node_fine = fine[node_cells[:, 0], node_cells[:, 1]]
+    sizes = np.bincount(comp)
+    order = np.argsort(comp, kind="stable")
+    members_of = np.split(order, np.cumsum(sizes)[:-1])
+    # The largest lattice component of each fine component is the one the others join.
+    main_of_fine: Dict[int, int] = {}
+    by_size = [int(c) for c in np.argsort(-sizes, kind="stable")]
+    for c in by_size:
+        main_of_fine.setdefault(int(node_fine[members_of[c][0]]), c)
+    h, w = trav.shape
+    paths: List[np.ndarray] = []
+    fine_nodes: Dict[int, np.ndarray] = {}      # the nodes of each split fine component
+    for c in by_size:
+        members = members_of[c]
+        f = int(node_fine[members[0]])
+        if main_of_fine[f] == c:
+            continue
+        if len(paths) >= max_bridges:
+            break
+        if f not in fine_nodes:
+            fine_nodes[f] = np.flatnonzero(node_fine == f)
+        pool = fine_nodes[f]
+        rows, cols = node_cells[members, 0], node_cells[members, 1]
+        windows = [(max(0, rows.min() - m), min(h, rows.max() + m + 1), max(0, cols.min() - m),
+                    min(w, cols.max() + m + 1)) for m in (margin_cells, 4 * margin_cells, 16 * margin_cells)]
+        windows.append(None)
+        for window_box in windows:
+            if window_box is None:
+                if not boxes:
+                    boxes = ndimage.find_objects(fine)
+                box = boxes[f - 1]
+                window_box = (box[0].start, box[0].stop, box[1].start, box[1].stop)
+            r0, r1, c0, c1 = window_box
+            pr, pc = node_cells[pool, 0], node_cells[pool, 1]
+            others = pool[(pr >= r0) & (pr < r1) & (pc >= c0) & (pc < c1) & (comp[pool] != comp[members[0]])]
+            if others.size == 0:
+                continue
+            ww = c1 - c0
+            window = fine[r0:r1, c0:c1] == f
+            dist, pred, _ = dijkstra(grid_graph(window, 1.0), directed=True,
+                                     indices=(rows - r0) * ww + (cols - c0), min_only=True,
+                                     return_predecessors=True)
+            ends = (node_cells[others, 0] - r0) * ww + (node_cells[others, 1] - c0)
+            best = int(np.argmin(dist[ends]))
+            if not np.isfinite(dist[ends[best]]):
+                continue
+            cell, path = int(ends[best]), []
+            while cell >= 0:
+                path.append(divmod(cell, ww))
+                cell = int(pred[cell])
+            paths.append(np.array(path[::-1], dtype=np.int64) + np.array([r0, c0]))
+            comp[comp == comp[members[0]]] = comp[others[best]]     # later components may join through it
+            break
+    return paths
 
 
 def _segment_samples(r0: np.ndarray, c0: np.ndarray, r1: np.ndarray,
@@ -354,6 +449,55 @@ class NavGraph:
         indptr = np.zeros(n + 1, dtype=np.int32)
         np.cumsum(np.bincount(node_of, minlength=n), out=indptr[1:])
         self.graph = csr_matrix((wts[dir_of], indices, indptr), shape=(n, n))
+        self._bridge(n)
+
+    def _bridge(self, n: int) -> None:
+        """Join lattice components through passages narrower than the stride
+        (:func:`cut_passages`): the inner cells of each fine path become extra
+        nodes (after the lattice ones, with no lattice index, so nothing
+        snaps to them), chained by fine 8-neighbour edges."""
+        if self.stride == 1:
+            return
+        paths = cut_passages(self.trav, self.node_cells, self.graph, margin_cells=2 * self.stride)
+        if not paths:
+            return
+        cells: List[Tuple[int, int]] = []
+        ids_of: Dict[Tuple[int, int], int] = {}    # fine cell -> extra node (paths may share cells)
+        edges = set()
+        nxt = n
+        for path in paths:
+            first = int(self.node_index[(path[0, 0] - self.offset) // self.stride,
+                                        (path[0, 1] - self.offset) // self.stride])
+            last = int(self.node_index[(path[-1, 0] - self.offset) // self.stride,
+                                       (path[-1, 1] - self.offset) // self.stride])
+            chain = [first]
+            for cell in path[1:-1]:
+                key = (int(cell[0]), int(cell[1]))
+                if key not in ids_of:
+                    ids_of[key] = nxt
+                    cells.append(key)
+                    nxt += 1
+                chain.append(ids_of[key])
+            chain.append(last)
+            edges.update((min(u, v), max(u, v)) for u, v in zip(chain[:-1], chain[1:]))
+        extra = np.array(cells, dtype=np.int32).reshape(-1, 2)
+        self.node_cells = np.concatenate([self.node_cells, extra])
+        self.node_points = np.stack(
+            [self.origin[0] + (self.node_cells[:, 1] + 0.5) * self.resolution,
+             self.origin[1] + (self.node_cells[:, 0] + 0.5) * self.resolution], axis=1)
+        a, b = np.array(sorted(edges), dtype=np.int64).T
+        steps = np.abs(self.node_cells[a] - self.node_cells[b]).sum(axis=1)
+        wt = np.where(steps == 2, math.sqrt(2.0), 1.0) * self.resolution     # diagonal or straight step
+        # Each row keeps its lattice neighbours in direction order (dijkstra's
+        # tie-breaking, as without a bridge) and lists the bridge's after them.
+        lattice = self.graph
+        rows = np.concatenate([np.repeat(np.arange(n), np.diff(lattice.indptr)), a, b])
+        cols = np.concatenate([lattice.indices, b, a])
+        data = np.concatenate([lattice.data, wt, wt])
+        order = np.argsort(rows, kind="stable")
+        indptr = np.zeros(nxt + 1, dtype=np.int64)
+        np.cumsum(np.bincount(rows, minlength=nxt), out=indptr[1:])
+        self.graph = csr_matrix((data[order], cols[order].astype(np.int32), indptr), shape=(nxt, nxt))
 
     @classmethod
     def from_grid(cls, grid, radius_m: float, stride: int = 3, **kwargs) -> "NavGraph":
