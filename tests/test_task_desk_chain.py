@@ -143,3 +143,17 @@ def test_a_chain_planned_while_the_operator_walks_ends_where_it_will_stand():
     topo = op.desk._topology(rec, fresh_map=True, origin=op.target)
     assert math.dist(topo.operator, op.target) < 0.2
     assert math.dist(topo.anchors[-1] if topo.anchors else rec.point, op.target) <= op.config.link_range_m
+
+
+def test_t_k_starts_only_once_the_operator_stands_where_the_chain_was_planned_for():
+    """On its way there its link to the top relay comes and goes at the range
+    limit: a soak run counted from such a ping and ended the task 3 s before
+    the true chain had stood for T_k."""
+    op, rec = standing_chain()
+    dt = op.config.dt_s
+    op.target = (2.0, 1.0)                              # still walking there
+    ping_steps(op, [100.0 + k * dt for k in range(6)])
+    assert rec.status == "assigned" and rec.ping_since is None
+    op.here = op.target                                  # arrived
+    ping_steps(op, [103.0 + k * dt for k in range(4)])
+    assert rec.status == "active" and rec.ping_since == 104.0
