@@ -7,7 +7,9 @@ nodes are joined iff every fine cell on the straight segment between them is
 traversable.  A path through node centres is therefore a valid path on the
 fine grid (it never touches an occupied or unknown cell, nor a cell closer to
 an obstacle than the robot radius), and with ``stride=1`` the graph is the
-plain 8-connected fine grid, the exact reference.
+plain 8-connected fine grid, the exact reference.  Where the lattice falls
+apart but the fine grid does not (a door narrower than the spacing), the
+parts are joined through fine-grid paths (:func:`cut_passages`).
 
 Conventions: maps are int8 arrays of shape (H, W) with -1 unknown, 0 free,
 100 occupied, row 0 at the bottom (see :mod:`flykites.grid`); points are world
@@ -364,7 +366,9 @@ class NavGraph:
 
     Attributes:
         trav: bool (H, W) traversable mask.
-        node_cells: int32 (n, 2) fine [row, col] of each node.
+        node_cells: int32 (n, 2) fine [row, col] of each node: the lattice
+            nodes first, then the inner cells of the bridges through passages
+            narrower than the lattice (:func:`cut_passages`).
         node_points: float (n, 2) world [x, y] of each node (cell centres).
         node_index: int32 (Hl, Wl) lattice -> node id, -1 where no node.
         graph: scipy CSR (n, n), symmetric, edge weights in metres.
