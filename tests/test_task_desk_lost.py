@@ -281,9 +281,11 @@ def test_a_task_robot_the_first_relay_hears_of_is_not_presumed_lost():
     assert rec.status == "assigned"
 
 
-def test_a_task_robot_that_may_not_know_its_role_yet_is_not_presumed_lost_by_its_first_relay():
-    """Last heard of exploring 9 m from p_k (out of link): it comes when the decision reaches it."""
-    op, rec = chain_assigned_at_10s()
-    op.states["robot_2"] = RobotState("robot_2", (3.0, 12.0), 20.0, "spread", (), "robot_1", "robot_3")
-    first_relay_holds(op, rec, 40.0, 40.0 + 10.0 * op.config.return_latency_s)
-    assert rec.status == "assigned"
+def test_a_task_robot_last_heard_of_away_from_p_k_is_not_presumed_lost_by_its_first_relay():
+    """Exploring, or on its way with its role (a soak run's i_k wandered for
+    a way to p_k): it may still come, so it is waited for as before."""
+    for mode in ("spread", "transition"):
+        op, rec = chain_assigned_at_10s()
+        op.states["robot_2"] = RobotState("robot_2", (3.0, 12.0), 20.0, mode, (), "robot_1", "robot_3")
+        first_relay_holds(op, rec, 40.0, 40.0 + 10.0 * op.config.return_latency_s)
+        assert rec.status == "assigned"

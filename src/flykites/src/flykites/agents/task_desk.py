@@ -54,8 +54,8 @@ WALK_KNOWN_S = 30.0       # ... unless a robot reached it this long after the wa
 NOTICE_S = 5.0            # an end-of-task or re-plan notice is sent down the chain for this long
 # The first relay of a forming chain holds an anchor linked to p_k, where i_k
 # waits; linked robots exchange data every spontaneous cooldown (30 s), and
-# the chain carries it here.  A relay that stood there this many T_h with
-# no news of i_k since means i_k is gone (it died or is stuck elsewhere).
+# the chain carries it here.  A relay that stood there this many T_h with no
+# news since of an i_k last heard of at p_k means i_k is gone (dead or stuck).
 TASK_ROBOT_ABSENT_T_H = 3.0
 
 
@@ -302,14 +302,16 @@ class TaskDesk:
         return lost
 
     def _task_robot_absent(self, rec: TaskRecord) -> bool:
-        """i_k is gone (dead, or stuck elsewhere): by the news of it, it was
-        at p_k or on its way there with its role, due long ago; the chain's
-        first relay has held its anchor, linked to p_k, for
-        TASK_ROBOT_ABSENT_T_H x T_h since then, by its own states; and the
-        operator has had no news of i_k for that long (not in the paper:
-        without this the relays of a dead i_k hold their anchors for
-        RELAY_GIVE_UP_T_H x T_h).  A wrong guess costs little: the task
-        reopens when i_k is heard of (:meth:`_reopen_heard`)."""
+        """i_k is gone (dead, or stuck elsewhere): it was last heard of at
+        p_k, the chain's first relay has held its anchor, linked to p_k (it
+        would exchange data with i_k every spontaneous cooldown), for
+        TASK_ROBOT_ABSENT_T_H x T_h by its own states, and the operator has
+        had no news of i_k for that long (not in the paper: without this the
+        relays of a dead i_k hold their anchors for RELAY_GIVE_UP_T_H x T_h).
+        An i_k last heard of elsewhere may still be on its way (a soak run
+        gave up a live one that wandered for a way to p_k, and the mission
+        ended without its task), so it is waited for as before; a wrong guess
+        here is undone when i_k is heard of (:meth:`_reopen_heard`)."""
         if len(rec.chain) < 2 or rec.chain[1] not in rec.roles:
             return False
         op = self.op
@@ -323,15 +325,11 @@ class TaskDesk:
         if rec.first_relay_at_s < 0.0:
             rec.first_relay_at_s = first.stamp_s
         task_robot = op.states.get(rec.robot)
-        if task_robot is None:
+        if task_robot is None or math.hypot(task_robot.point[0] - rec.point[0],
+                                            task_robot.point[1] - rec.point[1]) > op.config.link_range_m:
             return False
-        away_m = math.hypot(task_robot.point[0] - rec.point[0], task_robot.point[1] - rec.point[1])
-        if away_m > op.config.link_range_m and task_robot.mode not in ("transition", "task"):
-            return False          # it may not know of its role yet: it explores, it will come
-        # Due at p_k: a way twice the straight line (as for an unknown way home).
-        due_s = task_robot.stamp_s + 2.0 * away_m / op.config.robot_speed_mps
         absent_s = TASK_ROBOT_ABSENT_T_H * op.config.return_latency_s
-        return first.stamp_s - max(rec.first_relay_at_s, due_s) >= absent_s and \
+        return first.stamp_s - rec.first_relay_at_s >= absent_s and \
             self._last_heard(rec.robot) < first.stamp_s - absent_s
 
     def _replan_broken(self) -> None:
