@@ -134,3 +134,34 @@ def test_a_robot_told_a_new_target_echoes_it_at_once_and_the_operator_goes():
     out = []
     rob._on_packet(Packet(OPERATOR, "robot_1", op.data_packet()), obs, out)     # nothing new: no echo
     assert not [a for a in out if isinstance(a, Send) and a.packet.dst == OPERATOR]
+
+
+def test_a_walk_under_way_goes_on_when_a_told_walk_is_dropped_for_a_chain():
+    """An emporium run: the drop set the target to the place mid-walk while
+    the operator walked on, so it looked as walking for ever and the desk
+    never started T_k."""
+    from flykites.agents.task_desk import TaskRecord
+    op = operator_in_corridor(known_m=30.0)
+    op.set_target((8.0, 1.0))
+    op._walk()
+    op.here = (3.0, 1.0)                               # on the way
+    _ring_robot_visits(op, op.now)
+    op._follow_fleet()
+    assert op._announced is not None
+    op.desk.tasks[7] = TaskRecord(7, (20.0, 1.0), "robot_2", 1.0, 30.0, status="assigned")
+    op._drop_announcement_for_chains()
+    assert op.target == (8.0, 1.0) and op.state.target == (8.0, 1.0)
+
+
+def test_an_operator_that_stopped_short_of_its_target_stands_where_it_stopped():
+    from types import SimpleNamespace
+
+    from flykites.agents.interface import NavStatus
+    op = operator_in_corridor(known_m=30.0)
+    op.set_target((8.0, 1.0))
+    op._walk()
+    assert op.driver.goal is not None
+    obs = SimpleNamespace(time_s=op.now + 5.0, pose=SimpleNamespace(xy=(4.0, 1.0)), inbox=[],
+                          nav=NavStatus.FAILED, neighbours=frozenset())
+    op.step(obs)
+    assert op.driver.goal is None and op.target == (4.0, 1.0) and op.state.target == (4.0, 1.0)

@@ -100,8 +100,14 @@ class FlyKitesOperator:
         if self.serves_tasks:
             for dst, notice in self.desk.pending_notices():
                 actions.append(Send(Packet(OPERATOR, dst, notice)))
-        if self.driver.goal is not None and obs.nav in (NavStatus.SUCCEEDED, NavStatus.IDLE):
+        if self.driver.goal is not None and obs.nav in (NavStatus.SUCCEEDED, NavStatus.IDLE, NavStatus.FAILED):
             self.driver.goal = None
+            if distance(self.here, self.target) > 0.5:
+                # Stopped short of the target (a failed walk): we stand here
+                # now, which is where the desk plans chains from and where
+                # T_k may start (TaskDesk.on_ping).
+                self.target = self.here
+                self.state = OperatorState(self.here, self.here, self.now)
         return actions + self._walk()
 
     # -- data ---------------------------------------------------------------------
@@ -248,8 +254,8 @@ class FlyKitesOperator:
         if self._announced is None or not self.desk.standing_chains():
             return
         self._announced = None
-        self.target = self.here
-        self.state = OperatorState(self.here, self.here, self.now)
+        # A walk already under way goes on (the announcement never moved self.target).
+        self.state = OperatorState(self.here, self.target, self.now)
         self.log.add(self.now, "operator_announce_dropped")
 
     def _announce(self, target: Point) -> None:
