@@ -157,6 +157,7 @@ def cut_passages(trav: np.ndarray, node_cells: np.ndarray, graph: csr_matrix,
         if f not in fine_nodes:
             fine_nodes[f] = np.flatnonzero(node_fine == f)
         pool = fine_nodes[f]
+        pr, pc = node_cells[pool, 0], node_cells[pool, 1]
         rows, cols = node_cells[members, 0], node_cells[members, 1]
         windows = [(max(0, rows.min() - m), min(h, rows.max() + m + 1), max(0, cols.min() - m),
                     min(w, cols.max() + m + 1)) for m in (margin_cells, 4 * margin_cells, 16 * margin_cells)]
@@ -168,7 +169,6 @@ def cut_passages(trav: np.ndarray, node_cells: np.ndarray, graph: csr_matrix,
                 box = boxes[f - 1]
                 window_box = (box[0].start, box[0].stop, box[1].start, box[1].stop)
             r0, r1, c0, c1 = window_box
-            pr, pc = node_cells[pool, 0], node_cells[pool, 1]
             others = pool[(pr >= r0) & (pr < r1) & (pc >= c0) & (pc < c1) & (comp[pool] != comp[members[0]])]
             if others.size == 0:
                 continue
@@ -426,9 +426,7 @@ class NavGraph:
         self.node_index = index.reshape(hl, wl).astype(np.int32)   # int32: a 100-robot fleet holds 100 graphs
         li, lj = np.divmod(lin, max(wl, 1))
         self.node_cells = np.stack([off + s * li, off + s * lj], axis=1).astype(np.int32)
-        self.node_points = np.stack(
-            [self.origin[0] + (self.node_cells[:, 1] + 0.5) * self.resolution,
-             self.origin[1] + (self.node_cells[:, 0] + 0.5) * self.resolution], axis=1)
+        self.node_points = self._cell_centres(self.node_cells)
 
         # has[i, j, d]: every fine cell from node (i, j) to its neighbour in direction d is
         # traversable; a forward edge seen from its far end is the backward one (d + 4).
@@ -454,6 +452,11 @@ class NavGraph:
         np.cumsum(np.bincount(node_of, minlength=n), out=indptr[1:])
         self.graph = csr_matrix((wts[dir_of], indices, indptr), shape=(n, n))
         self._bridge(n)
+
+    def _cell_centres(self, cells: np.ndarray) -> np.ndarray:
+        """World [x, y] (k, 2) of the centres of fine cells [row, col] (k, 2)."""
+        return np.stack([self.origin[0] + (cells[:, 1] + 0.5) * self.resolution,
+                         self.origin[1] + (cells[:, 0] + 0.5) * self.resolution], axis=1)
 
     def _bridge(self, n: int) -> None:
         """Join lattice components through passages narrower than the stride
@@ -486,9 +489,7 @@ class NavGraph:
             edges.update((min(u, v), max(u, v)) for u, v in zip(chain[:-1], chain[1:]))
         extra = np.array(cells, dtype=np.int32).reshape(-1, 2)
         self.node_cells = np.concatenate([self.node_cells, extra])
-        self.node_points = np.stack(
-            [self.origin[0] + (self.node_cells[:, 1] + 0.5) * self.resolution,
-             self.origin[1] + (self.node_cells[:, 0] + 0.5) * self.resolution], axis=1)
+        self.node_points = np.concatenate([self.node_points, self._cell_centres(extra)])
         a, b = np.array(sorted(edges), dtype=np.int64).T
         steps = np.abs(self.node_cells[a] - self.node_cells[b]).sum(axis=1)
         wt = np.where(steps == 2, math.sqrt(2.0), 1.0) * self.resolution     # diagonal or straight step

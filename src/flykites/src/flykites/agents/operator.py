@@ -102,7 +102,7 @@ class FlyKitesOperator:
                 actions.append(Send(Packet(OPERATOR, dst, notice)))
         if self.driver.goal is not None and obs.nav in (NavStatus.SUCCEEDED, NavStatus.IDLE, NavStatus.FAILED):
             self.driver.goal = None
-            if distance(self.here, self.target) > 0.5:
+            if self.is_walking():
                 # Stopped short of the target (a failed walk): we stand here
                 # now, which is where the desk plans chains from and where
                 # T_k may start (TaskDesk.on_ping).
@@ -235,6 +235,11 @@ class FlyKitesOperator:
         path = field.path_to(tuple(frontiers[k].goal))
         if path:
             self._announce(_point_along(path, c.operator_step_m))
+
+    def is_walking(self) -> bool:
+        """Whether we have a target we have not reached (more than 0.5 m away):
+        the desk then plans chains from the target, not from here."""
+        return distance(self.here, self.target) > 0.5
 
     def set_target(self, target: Point) -> bool:
         """Walk to ``target`` now (the operator's "move" action; also the rviz

@@ -200,7 +200,7 @@ class TaskDesk:
             return
         now = self.op.now
         op = self.op
-        if rec.ping_since is None and math.hypot(op.here[0] - op.target[0], op.here[1] - op.target[1]) > 0.5:
+        if rec.ping_since is None and op.is_walking():
             # Still walking to the place the chain was planned for: its top
             # link is at the range limit on the way and comes and goes, so
             # T_k starts only there (a soak run counted from such a ping,
@@ -591,9 +591,8 @@ class TaskDesk:
             # goes on (a chain planned mid-walk had its top link at the range
             # limit when the walk ended, and flickered for good).
             op = self.op
-            walking = math.hypot(op.here[0] - op.target[0], op.here[1] - op.target[1]) > 0.5
             topo = self._topology(rec, fresh_map=True, margin=TIGHT_LINK_MARGIN,
-                                  origin=op.target if walking else None)
+                                  origin=op.target if op.is_walking() else None)
             relays = list(rec.chain[1:])
             if topo is None:
                 rec.tighten = False
@@ -673,7 +672,7 @@ class TaskDesk:
     def _assign(self, rec: TaskRecord, messenger: str) -> bool:
         op = self.op
         standing = bool(self.standing_chains())
-        walking = math.hypot(op.here[0] - op.target[0], op.here[1] - op.target[1]) > 0.5 or \
+        walking = op.is_walking() or \
             any(r.walk_due_s is not None for r in self.tasks.values())
         if standing and walking:
             # The operator is walking for a chain: a chain planned from where
