@@ -1,7 +1,6 @@
 """Stage worldfile reader: the project's worlds, round trip, include/define, errors."""
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -235,15 +234,20 @@ def test_fuzz_parser_raises_only_input_error(text: str):
         pass
 
 
-_FUZZ_DIR = tempfile.mkdtemp(prefix="flykites-stage-fuzz-")
-_png(Path(_FUZZ_DIR) / "room.png", _room())
+@pytest.fixture(scope="module")
+def fuzz_dir(tmp_path_factory) -> Path:
+    """One folder for every fuzz example (a module-scoped fixture: hypothesis
+    runs the test body many times per fixture), removed with pytest's own."""
+    folder = tmp_path_factory.mktemp("stage-fuzz")
+    _png(folder / "room.png", _room())
+    return folder
 
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.one_of(st.binary(max_size=200),
                  st.lists(st.sampled_from(WORDS), max_size=40).map(lambda w: " ".join(w).encode())))
-def test_fuzz_loader_raises_only_input_error(raw: bytes):
-    path = os.path.join(_FUZZ_DIR, "fuzz.world")
+def test_fuzz_loader_raises_only_input_error(fuzz_dir: Path, raw: bytes):
+    path = os.path.join(fuzz_dir, "fuzz.world")
     with open(path, "wb") as handle:
         handle.write(raw)
     try:

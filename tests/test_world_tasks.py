@@ -1,7 +1,6 @@
 """Task files: loading, validation errors with line numbers, random tasks, relays."""
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -193,14 +192,17 @@ KEYS = ["tasks", "id", "location", "priority", "duration_s", "-", ":", "[", "]",
         "1", "-3", "2.5", "x", "\n", "  ", "null", "'", '"', "&a", "*a", "!!python/object", "? "]
 
 
-_FUZZ_DIR = tempfile.mkdtemp(prefix="flykites-task-fuzz-")
+@pytest.fixture(scope="module")
+def fuzz_dir(tmp_path_factory):
+    """One folder for every fuzz example, removed with pytest's own temporary folders."""
+    return tmp_path_factory.mktemp("task-fuzz")
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.one_of(st.binary(max_size=200), st.text(max_size=200).map(str.encode),
                  st.lists(st.sampled_from(KEYS), max_size=40).map(lambda w: " ".join(w).encode())))
-def test_fuzz_task_loader_raises_only_input_error(raw: bytes):
-    path = os.path.join(_FUZZ_DIR, "fuzz.yaml")
+def test_fuzz_task_loader_raises_only_input_error(fuzz_dir, raw: bytes):
+    path = os.path.join(fuzz_dir, "fuzz.yaml")
     with open(path, "wb") as handle:
         handle.write(raw)
     try:
