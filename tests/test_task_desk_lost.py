@@ -289,3 +289,33 @@ def test_a_task_robot_last_heard_of_away_from_p_k_is_not_presumed_lost_by_its_fi
         op.states["robot_2"] = RobotState("robot_2", (3.0, 12.0), 20.0, mode, (), "robot_1", "robot_3")
         first_relay_holds(op, rec, 40.0, 40.0 + 10.0 * op.config.return_latency_s)
         assert rec.status == "assigned"
+
+
+def test_a_robot_just_inserted_is_not_taken_off_the_ring_by_its_older_state():
+    """Cave, seed 0, t = 247 s: the state robot_3 sent before our ring change
+    reached it shows no meeting; taking it for a robot off the ring inserted
+    it a second time behind the messenger, and the two split off the fleet
+    as a two-robot ring."""
+    from flykites.agents.packets import PlanEvent
+    op = operator_at(100.0)
+    for k, name in enumerate(("robot_1", "robot_2", "robot_4")):
+        ring = ("robot_1", "robot_2", "robot_4")
+        meet = (PlanEvent("meet", ring[(k + 1) % 3], (2.0, 2.0), 200.0),
+                PlanEvent("meet", ring[k - 1], (2.0, 2.0), 260.0))
+        op.states[name] = RobotState(name, (1.0, 1.0), 100.0, "spread", meet, ring[k - 1], ring[(k + 1) % 3])
+    op.desk.ring = ["robot_1", "robot_2", "robot_4"]
+    op.desk.waiting = ["robot_3"]
+    op.states["robot_3"] = RobotState("robot_3", (1.0, 1.0), 99.5, "idle", (), "", "")
+    op.desk.insert_waiting("robot_1")
+    assert op.desk.ring == ["robot_1", "robot_3", "robot_2", "robot_4"]
+    op.log.drain()
+    op.now = 101.0
+    op.states["robot_3"] = RobotState("robot_3", (1.0, 1.0), 100.5, "idle", (), "", "")   # sent before it heard us
+    op._after_update("robot_3")
+    assert op.desk.ring == ["robot_1", "robot_3", "robot_2", "robot_4"] and op.desk.waiting == []
+    assert not any(e.kind in ("reinsertion", "ring_restart") for e in op.log.drain())
+    # Once the meetings it was given are behind it, a robot with none is off the ring again.
+    op.now = 300.0
+    op.states["robot_3"] = RobotState("robot_3", (1.0, 1.0), 299.5, "idle", (), "", "")
+    op._after_update("robot_3")
+    assert "robot_3" not in op.desk.ring

@@ -150,7 +150,8 @@ class FlyKitesOperator:
             self.desk.member_back(src)
             st = self.states.get(src)
             if st is not None and src not in self.desk.busy and src not in self.desk.waiting and \
-                    not any(e.kind == "meet" for e in st.plan) and st.stamp_s >= self.now - 5.0:
+                    not any(e.kind == "meet" for e in st.plan) and st.stamp_s >= self.now - 5.0 and \
+                    not self._ring_change_unseen(src):
                 # A robot with no meeting left is off the ring: it waits here to be re-inserted.
                 self.desk.waiting.append(src)
                 if src in self.desk.ring:
@@ -164,6 +165,16 @@ class FlyKitesOperator:
         if self.move_enabled and self.desk.options.operator_moves and not busy and self._pending_walk is None \
                 and not told and self._carries_news(src):
             self._follow_fleet()
+
+    def _ring_change_unseen(self, src: str) -> bool:
+        """Whether robot ``src`` has not applied our newest ring change for
+        it yet: that change gives it a meeting still ahead, and its state
+        shows none.  Its state then predates the change (the two cross on
+        the link), and taking it for a robot off the ring would re-insert
+        it a second time, behind a messenger it is already linked to: a
+        two-robot ring split off the fleet (cave, seed 0, t = 247 s)."""
+        change = self.desk.ring_changes.get(src)
+        return change is not None and any(e.kind == "meet" and e.time_s > self.now for e in change.events)
 
     def _carries_news(self, src: str) -> bool:
         """Whether robot ``src`` can take our new position to the fleet: it is
