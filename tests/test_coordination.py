@@ -59,3 +59,27 @@ def test_an_operator_off_the_merged_map_gives_a_finite_return():
 def test_the_return_deadline_ignores_times_that_are_not_finite():
     assert return_deadline({"robot_1": 100.0}, {"robot_2": math.inf}, 60.0) == 160.0
     assert return_deadline({}, {"robot_2": math.nan}, 60.0) == 60.0
+
+
+def test_a_pair_whose_frontiers_lie_beyond_the_deadline_goes_for_them():
+    """Cave, seed 0: the last frontiers lay farther than t + T^_h, so every
+    plan met again 20 s later and put them off to after that meeting; the
+    pairs stood still for 300 s.  The deadline is stretched to the nearest
+    frontier (not in the paper), and without the stretch the old plan comes back."""
+    corridor = np.zeros((20, 600), dtype=np.int8)       # 60 m x 2 m, known free
+    nav = NavGraph(corridor, RES, (0.0, 0.0), radius_m=0.15)
+    here, far = (1.0, 1.0), (55.0, 1.0)
+    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=far, goal=far, size=10, gain=40.0)
+    now = 100.0
+    config = Config()
+    deadline = now + config.return_latency_s
+    travel = 54.0 / config.robot_speed_mps
+    assert travel > config.return_latency_s
+    stretched = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": now}, {}, here, config,
+                             allow_return=False)
+    assert stretched.plans[-1].reward_before > 0
+    assert stretched.meet_time_s > deadline and stretched.meet_time_s >= now + travel
+    plain = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": now}, {}, here,
+                         config.replace(relax_for_far_frontiers=False), allow_return=False)
+    assert plain.plans[-1].reward_before == 0
+    assert plain.meet_time_s <= deadline

@@ -44,6 +44,8 @@ class Config:
                                          # themselves in ~15 ms, and a cap that is never hit keeps
                                          # runs reproducible bit for bit (a hit cap depends on load)
     min_meeting_gap_s: float = 20.0      # shortest useful time between two meetings of a pair
+    relax_for_far_frontiers: bool = True  # stretch a meeting's deadline to the nearest frontier when
+                                         # none fits before t + T^_h (not in the paper, see coordination)
     meeting_wait_s: float = 40.0         # wait limit for a partner that does not show up
     nav_slack: float = 1.15              # travel-time estimates are multiplied by this for safety
     nav_cache_fleet_mb: float = 256.0    # cached distance fields of the whole fleet (MiB); each agent
@@ -61,7 +63,8 @@ class Config:
                  lines: Optional[Dict[Any, int]] = None) -> "Config":
         """Check ranges; raise :class:`InputError` naming the field (and line)."""
         positive = [f.name for f in fields(self)
-                    if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction")]
+                    if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction")
+                    and f.type not in ("bool", bool)]
         for name in positive:
             value = getattr(self, name)
             if not value > 0:
@@ -133,6 +136,10 @@ def _coerce(path: str, lines: Dict[Any, int], key: str, value: Any, type_name: A
     if expected == "int":
         if isinstance(value, bool) or not isinstance(value, int):
             raise InputError(path, f"expected a whole number, got {value!r}", line=line, field=key)
+        return value
+    if expected == "bool":
+        if not isinstance(value, bool):
+            raise InputError(path, f"expected true or false, got {value!r}", line=line, field=key)
         return value
     if expected == "str":
         if not isinstance(value, str):

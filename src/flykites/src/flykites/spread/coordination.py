@@ -14,6 +14,7 @@ applies the latency-bounded return rule:
   to its plan and eq. 5 is solved again with it.
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -161,6 +162,24 @@ def _solve(nav: NavGraph, frontiers: Sequence[Frontier], chosen: List[int], here
         meet_dwell_s=EXCHANGE_S)
     plan = plan_meeting(problem, solver=config.meeting_solver, time_cap_s=config.planner_time_cap_s)
     plans.append(plan)
+    if config.relax_for_far_frontiers and plan.reward_before <= 0.0 and frontier_nodes:
+        # Not in the paper: no frontier fits before t + T^_h (eq. 5), so the
+        # pair would meet again at once and put its frontiers off to after
+        # that meeting, at every meeting: it stays where it is while the last
+        # frontiers lie farther than T^_h (cave, seed 0: four pairs for
+        # 300 s).  The deadline is stretched so that the nearest frontier
+        # fits after both robots' confirmed events; the return rule (eq. 6)
+        # then makes one of them the messenger.
+        nearest = float(np.min(travel[0, frontier_nodes]))
+        busy_until = max([now_s] + [ev.earliest_s + ev.dwell_s for ev in fixed_i + fixed_j
+                                    if ev.label != "return"])
+        late = busy_until + nearest + config.min_meeting_gap_s
+        if math.isfinite(nearest) and late > problem.deadline_s:
+            stretched = plan_meeting(dataclasses.replace(problem, deadline_s=late), solver=config.meeting_solver,
+                                     time_cap_s=config.planner_time_cap_s)
+            plans.append(stretched)
+            if stretched.reward_before > 0.0:
+                plan = stretched
     goals_i = [points[n] for n in plan.route_i if n in plan.frontiers_i]
     goals_j = [points[n] for n in plan.route_j if n in plan.frontiers_j]
     if return_event is not None:
