@@ -93,6 +93,24 @@ def test_a_robot_looks_for_the_operator_where_it_stood_when_it_announced_its_wal
     assert r.operator.target == (15.0, 2.0)
 
 
+def test_the_place_the_operator_stood_comes_before_newer_robot_positions():
+    """Cave soak run 41: the echo of the operator's walk was lost, so it
+    never left; the robots searched one newer robot position after another
+    and did not find it for 2600 s."""
+    from flykites.agents.packets import OperatorState
+    r = robot("robot_3", "robot_2", "robot_4")
+    r.operator = r.operator_heard = OperatorState((4.0, 14.0), (14.0, 14.0), 100.0)   # stood, target
+    r.here = (14.0, 14.0)
+    r.states["robot_5"] = RobotState("robot_5", (15.0, 2.0), 300.0, "spread")          # newer news
+    r._search_operator()
+    r._search_operator()
+    assert r.operator.target == (4.0, 14.0)
+    r.here = (4.0, 14.0)
+    r._search_operator()
+    r._search_operator()
+    assert r.operator.target == (15.0, 2.0)
+
+
 def test_a_robot_looks_for_a_walking_operator_toward_the_task_it_walks_for():
     from flykites.agents.packets import OperatorState, TaskNews
     r = robot("robot_3", "robot_2", "robot_4")

@@ -314,8 +314,10 @@ def test_a_robot_just_inserted_is_not_taken_off_the_ring_by_its_older_state():
     op._after_update("robot_3")
     assert op.desk.ring == ["robot_1", "robot_3", "robot_2", "robot_4"] and op.desk.waiting == []
     assert not any(e.kind in ("reinsertion", "ring_restart") for e in op.log.drain())
-    # Once the meetings it was given are behind it, a robot with none is off the ring again.
-    op.now = 300.0
-    op.states["robot_3"] = RobotState("robot_3", (1.0, 1.0), 299.5, "idle", (), "", "")
+    # A state made well after the change is believed: the robot applied it
+    # and lost those meetings since, so it waits to be inserted again (cave
+    # soak run 31: blocking it until the meetings' time kept robots idle).
+    op.now = 110.0
+    op.states["robot_3"] = RobotState("robot_3", (1.0, 1.0), 109.5, "idle", (), "", "")
     op._after_update("robot_3")
-    assert "robot_3" not in op.desk.ring
+    assert "robot_3" not in op.desk.ring and "robot_3" in op.desk.waiting

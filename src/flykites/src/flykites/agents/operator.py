@@ -36,6 +36,7 @@ from .task_desk import DeskOptions, TaskDesk
 Point = Tuple[float, float]
 
 REPLY_COOLDOWN_S = 2.0
+RING_CHANGE_CROSSING_S = 3.0   # a robot's state made this soon after a ring change may predate it
 
 
 class FlyKitesOperator:
@@ -167,14 +168,19 @@ class FlyKitesOperator:
             self._follow_fleet()
 
     def _ring_change_unseen(self, src: str) -> bool:
-        """Whether robot ``src`` has not applied our newest ring change for
-        it yet: that change gives it a meeting still ahead, and its state
-        shows none.  Its state then predates the change (the two cross on
-        the link), and taking it for a robot off the ring would re-insert
-        it a second time, behind a messenger it is already linked to: a
-        two-robot ring split off the fleet (cave, seed 0, t = 247 s)."""
+        """Whether robot ``src``'s state predates our newest ring change for
+        it: the change gives it a meeting still ahead, and the state was
+        made less than RING_CHANGE_CROSSING_S after it (the two cross on the
+        link).  Taking it for a robot off the ring then re-inserted it a
+        second time, behind a messenger it is already linked to: a
+        two-robot ring split off the fleet (cave, seed 0, t = 247 s).  A
+        later state without meetings is believed: the robot applied the
+        change and lost those meetings since (blocking it until their time
+        kept robots idle beside the operator, cave soak run 31)."""
         change = self.desk.ring_changes.get(src)
-        return change is not None and any(e.kind == "meet" and e.time_s > self.now for e in change.events)
+        st = self.states.get(src)
+        return change is not None and st is not None and st.stamp_s < change.stamp_s + RING_CHANGE_CROSSING_S \
+            and any(e.kind == "meet" and e.time_s > self.now for e in change.events)
 
     def _carries_news(self, src: str) -> bool:
         """Whether robot ``src`` can take our new position to the fleet: it is

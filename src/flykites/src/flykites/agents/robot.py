@@ -487,7 +487,11 @@ class FlyKitesRobot:
         # have left (a walk for a chain that never came up ends there too).
         stood = [(self.operator_heard.stamp_s, self.operator_heard.point)]
         for _ in range(2):
-            for group in newer + [stood, seen, heard]:
+            # Where it stood before the newer robot positions: those are
+            # plentiful, and an operator that never heard its walk echoed
+            # (the echo was lost) never left; searching robot after robot
+            # kept the fleet away from it for 2600 s (cave soak run 41).
+            for group in newer[:2] + [stood] + newer[2:] + [seen, heard]:
                 for _, point in sorted(group, key=lambda sp: -sp[0]):
                     if fresh(tuple(point)):
                         self.operator = OperatorState(tuple(point), tuple(point), self.operator.stamp_s)
