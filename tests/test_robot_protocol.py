@@ -7,6 +7,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from flykites.agents.interface import MissionSetup, NavStatus
 from flykites.agents.packets import RobotState, TaskNews
@@ -74,35 +75,20 @@ def test_a_robot_that_misses_the_operator_twice_at_a_place_looks_for_it_elsewher
     assert r.operator.target == (15.0, 2.0)            # then the newest robot position
 
 
-def test_a_robot_looks_for_the_operator_where_it_stood_when_it_announced_its_walk():
+@pytest.mark.parametrize("robot_news_s", [50.0, 300.0])
+def test_a_robot_looks_for_the_operator_where_it_stood_when_it_announced_its_walk(robot_news_s):
     """The operator may never have left (or walked back for a chain that
-    never came up); with no newer news, the place it stood comes before
-    older robot positions."""
+    never came up): the place it stood comes before robot positions, older
+    (50 s) or newer (300 s) than the operator's news.  Cave soak run 41: the
+    echo of a walk was lost, so the operator never left; the robots searched
+    one newer robot position after another for 2600 s."""
     from flykites.agents.packets import OperatorState
     r = robot("robot_3", "robot_2", "robot_4")
     r.operator = r.operator_heard = OperatorState((4.0, 14.0), (14.0, 14.0), 100.0)   # stood, target
     r.here = (14.0, 14.0)
-    r.states["robot_5"] = RobotState("robot_5", (15.0, 2.0), 50.0, "spread")           # older news
+    r.states["robot_5"] = RobotState("robot_5", (15.0, 2.0), robot_news_s, "spread")
     r._search_operator()
     assert r.operator.target == (14.0, 14.0)
-    r._search_operator()
-    assert r.operator.target == (4.0, 14.0)
-    r.here = (4.0, 14.0)
-    r._search_operator()
-    r._search_operator()
-    assert r.operator.target == (15.0, 2.0)
-
-
-def test_the_place_the_operator_stood_comes_before_newer_robot_positions():
-    """Cave soak run 41: the echo of the operator's walk was lost, so it
-    never left; the robots searched one newer robot position after another
-    and did not find it for 2600 s."""
-    from flykites.agents.packets import OperatorState
-    r = robot("robot_3", "robot_2", "robot_4")
-    r.operator = r.operator_heard = OperatorState((4.0, 14.0), (14.0, 14.0), 100.0)   # stood, target
-    r.here = (14.0, 14.0)
-    r.states["robot_5"] = RobotState("robot_5", (15.0, 2.0), 300.0, "spread")          # newer news
-    r._search_operator()
     r._search_operator()
     assert r.operator.target == (4.0, 14.0)
     r.here = (4.0, 14.0)
