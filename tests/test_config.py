@@ -20,6 +20,7 @@ def test_shipped_config_equals_defaults():
     ("dt_s: 0.5\nsensor_range: 10\n", 2, "sensor_range"),
     ("dt_s: fast\n", 1, "dt_s"),
     ("meeting_solver: greedy\n", 1, "meeting_solver"),
+    ("dt_s: 0.5\nrelax_for_far_frontiers: 1\n", 2, "relax_for_far_frontiers"),
 ])
 def test_bad_values_name_file_line_and_field(tmp_path, text, line, field):
     path = tmp_path / "bad.yaml"
@@ -35,3 +36,8 @@ def test_truncated_yaml_is_an_input_error(tmp_path):
     path.write_text("flykites:\n  dt_s: [0.5,\n")
     with pytest.raises(InputError):
         load_config(str(path))
+
+
+def test_a_switch_may_be_off():
+    """Boolean parameters are not ranges: false is a valid value."""
+    assert Config(relax_for_far_frontiers=False).validate().relax_for_far_frontiers is False

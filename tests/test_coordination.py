@@ -63,8 +63,8 @@ def test_the_return_deadline_ignores_times_that_are_not_finite():
 
 def test_a_pair_whose_frontiers_lie_beyond_the_deadline_goes_for_them():
     """Cave, seed 0: the last frontiers lay farther than t + T^_h, so every
-    plan met again 20 s later and put them off to after that meeting; the
-    pairs stood still for 300 s.  The deadline is stretched to the nearest
+    plan met again 20 s later and put them off to after that meeting (one
+    pair five times in a row).  The deadline is stretched to the nearest
     frontier (not in the paper), and without the stretch the old plan comes back."""
     corridor = np.zeros((20, 600), dtype=np.int8)       # 60 m x 2 m, known free
     nav = NavGraph(corridor, RES, (0.0, 0.0), radius_m=0.15)

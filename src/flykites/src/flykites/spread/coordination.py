@@ -166,8 +166,9 @@ def _solve(nav: NavGraph, frontiers: Sequence[Frontier], chosen: List[int], here
         # Not in the paper: no frontier fits before t + T^_h (eq. 5), so the
         # pair would meet again at once and put its frontiers off to after
         # that meeting, at every meeting: it stays where it is while the last
-        # frontiers lie farther than T^_h (cave, seed 0: four pairs for
-        # 300 s).  The deadline is stretched so that the nearest frontier
+        # frontiers lie farther than T^_h (cave, seed 0: one pair met five
+        # times in a row from t = 1570 s, 20 s apart, while the fleet's map
+        # stayed at 98.5 % from 1500 to 2100 s).  The deadline is stretched so that the nearest frontier
         # fits after both robots' confirmed events; the return rule (eq. 6)
         # then makes one of them the messenger.
         nearest = float(np.min(travel[0, frontier_nodes]))
