@@ -114,6 +114,29 @@ def test_a_robot_looks_for_a_walking_operator_toward_the_task_it_walks_for():
     assert r.operator.target == (15.0, 2.0)
 
 
+def test_a_robot_looks_for_the_operator_at_an_open_task_heard_of_before_its_news():
+    """Cave soak run 12: the operator left on a direct transition to a task
+    queued before the messenger's news of it; the messenger searched where
+    the operator had stood and then robot positions only, and its data never
+    came home.  An open task known before that news comes after the place the
+    operator stood and before robot positions; a finished one never."""
+    from flykites.agents.packets import OperatorState
+    r = robot("robot_3", "robot_2", "robot_4")
+    r.operator = r.operator_heard = OperatorState((4.0, 14.0), (14.0, 14.0), 100.0)   # stood, target
+    r.here = (14.0, 14.0)
+    r.states["robot_5"] = RobotState("robot_5", (2.0, 2.0), 300.0, "spread")
+    r.tasks[2] = TaskNews(2, (12.0, 4.0), "robot_7", 1.0, "received", stamp_s=60.0)
+    r.tasks[3] = TaskNews(3, (5.0, 5.0), "robot_8", 1.0, "done", stamp_s=70.0)
+    targets = []
+    for _ in range(4):
+        r._search_operator()
+        r._search_operator()
+        targets.append(r.operator.target)
+        r.here = r.operator.target
+    assert targets[:3] == [(4.0, 14.0), (12.0, 4.0), (2.0, 2.0)]
+    assert (5.0, 5.0) not in targets
+
+
 def test_a_relay_whose_anchor_it_cannot_reach_holds_the_nearest_place_it_can():
     """An anchor planned on the operator's map may lie beyond a wall on the relay's own map."""
     from flykites.agents.interface import NavigateTo, Pose

@@ -457,7 +457,8 @@ class FlyKitesRobot:
         the operator where the fleet was last heard of: the end of the newest
         relay chain we know (the operator stands next to its last relay),
         else the place of a task it may walk to, else where it stood when
-        it announced its target, else the newest robot position, skipping
+        it announced its target, else the place of any open task, else the
+        newest robot position, skipping
         places already searched.
         The guess keeps the old stamp, so any real news of the operator
         replaces it."""
@@ -491,7 +492,12 @@ class FlyKitesRobot:
             # plentiful, and an operator that never heard its walk echoed
             # (the echo was lost) never left; searching robot after robot
             # kept the fleet away from it for 2600 s (cave soak run 41).
-            for group in newer[:2] + [stood] + newer[2:] + [seen, heard]:
+            # Then the open tasks we heard of before our news of the operator:
+            # it serves them next, so it walks toward them (cave soak run 12:
+            # the operator left on a direct transition just after our
+            # return, and robots that searched only robot positions did not
+            # find it for 300 s).
+            for group in newer[:2] + [stood, asked] + newer[2:] + [seen, heard]:
                 for _, point in sorted(group, key=lambda sp: -sp[0]):
                     if fresh(tuple(point)):
                         self.operator = OperatorState(tuple(point), tuple(point), self.operator.stamp_s)
