@@ -459,3 +459,16 @@ def test_a_task_robot_waits_on_the_operators_clock_when_its_task_is_planned_agai
     kept = RelayAssignment(4, "robot_6", (3.0, 3.0), 0, ("robot_6", "robot_3"), 1600.0, wait_since_s=1500.0)
     r._take_role(kept)
     assert r.ask_since_s == 1500.0
+
+
+def test_a_robot_that_follows_the_walking_operator_logs_one_return_per_visit():
+    """Beside a walking operator a robot without meetings goes for its
+    target again every few seconds; that is one visit, not one return each
+    time (the metrics count returns; cave soak run 12 logged one every 3 s)."""
+    from flykites.agents.packets import PlanEvent
+    r = robot("robot_3", "", "")
+    for t in (10.0, 13.0, 16.0, 40.0):
+        r.now = t
+        r.plan.append(PlanEvent("return", "operator", (1.0, 1.0), t))
+        r._returned([])
+    assert [e.time_s for e in r.drain_events() if e.kind == "return"] == [10.0, 40.0]

@@ -37,6 +37,7 @@ Point = Tuple[float, float]
 AT_POINT_M = 0.6          # "at" a meeting point
 EARLY_S = 120.0           # a planned meeting may start this early if the partner is already in range
 HANDSHAKE_TIMEOUT_S = 15.0
+VISIT_GAP_S = 5.0        # contacts with the operator this close together are one visit (one "return" logged)
 SPONTANEOUS_COOLDOWN_S = 30.0
 RETRY_GAP_S = 60.0        # a missed meeting is retried at the same place this much later
 CHECK_PERIOD_S = 2.0
@@ -117,6 +118,7 @@ class FlyKitesRobot:
         self.mode = "spread"
         self.handshake: Optional[Handshake] = None
         self.last_contact: Dict[str, float] = {}
+        self.at_operator_s = -math.inf      # last step in contact with the operator
         self.last_sent: Dict[str, float] = {}       # when we last sent our data to each agent
         self.sent_version: Dict[str, int] = {}
         self.heard: Dict[str, float] = {}          # newest data stamp received from each agent
@@ -344,12 +346,17 @@ class FlyKitesRobot:
         self.searched = []
         self.missed_at = []
         first = self.now - self.returns.get(self.name, -math.inf) > 5.0
+        # A robot that follows the walking operator stays in one visit (the
+        # operator's data may already have stamped ``returns`` for us).
+        visit = self.now - self.at_operator_s > VISIT_GAP_S
+        self.at_operator_s = self.now
         self.returns[self.name] = self.now
         self.planned_returns.pop(self.name, None)
         ret = [e for e in self.plan if e.kind == "return"]
         if ret:
             self.plan = [e for e in self.plan if e.kind != "return"]
-            self.log.add(self.now, "return", point=self.here)
+            if visit:
+                self.log.add(self.now, "return", point=self.here)
             if self.handshake is not None and self.handshake.partner == OPERATOR:
                 self.handshake = None
             if self.mode == "messenger":
@@ -978,7 +985,8 @@ class FlyKitesRobot:
                 # exploration is over and a restarted ring's meeting was
                 # missed): go home, the operator re-inserts us into the ring.
                 self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
-                self.log.add(now, "orphan_return")
+                if now - self.at_operator_s > VISIT_GAP_S:
+                    self.log.add(now, "orphan_return")
                 ev = self.next_event()
         if ev is None and self.role is None and OPERATOR not in obs.neighbours and \
                 distance(self.here, self._operator_point()) <= self.config.link_range_m and \
