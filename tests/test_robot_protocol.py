@@ -206,22 +206,6 @@ def test_a_task_robot_nobody_comes_to_link_goes_home_and_one_linked_stays():
             assert r.mode == "spread" and [e.kind for e in r.plan] == ["return"]
 
 
-@pytest.mark.parametrize("pred_meet_in_s, kept", [(30.0, True), (370.0, False)])
-def test_a_new_relay_keeps_its_upstream_chain_meeting_only_when_it_is_due_soon(pred_meet_in_s, kept):
-    """Stage I (III-C1): a new relay keeps its meeting with its successor to
-    hand the decision on, and the one with a predecessor in the same chain
-    only if it is due within T_h: that one hears the decision from upstream.
-    Cave seed 0, task 2: a meeting 370 s ahead kept a relay from its anchor."""
-    from flykites.agents.packets import PlanEvent, RelayAssignment
-    r = robot("robot_5", "robot_2", "robot_8")
-    r.here, r.now = (1.0, 1.0), 1000.0
-    r.plan = [PlanEvent("meet", "robot_2", (1.5, 1.5), r.now + pred_meet_in_s),
-              PlanEvent("meet", "robot_8", (1.5, 1.5), r.now + 370.0),
-              PlanEvent("return", "operator", (1.0, 1.0), r.now + 100.0)]
-    r._take_role(RelayAssignment(2, "robot_5", (1.8, 1.0), 1, ("robot_4", "robot_5", "robot_7", "robot_2"), 990.0))
-    assert sorted(e.partner for e in r.plan) == (["robot_2", "robot_8"] if kept else ["robot_8"])
-
-
 def test_a_chain_member_whose_standing_chain_goes_silent_above_it_goes_home():
     """The notice down the chain missed us (lost packets) and the robots above
     left: after CHAIN_SILENT_T_H without our up-neighbour we go home.  A member

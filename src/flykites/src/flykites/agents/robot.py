@@ -675,20 +675,17 @@ class FlyKitesRobot:
         # Stage I: the decision travels along the ring.  Keep the next meeting
         # with our successor (there we hand it on) and with a predecessor that
         # is in the same chain (it keeps its meeting with us for the same
-        # reason) if that meeting is due within T_h; every other event is
-        # dropped.  Not the paper's: the decision flows downstream from the
-        # messenger, so an upstream chain member hears it from upstream; a
-        # meeting 370 s ahead (a stretched deadline, see coordination) kept
-        # a relay from its anchor until then (cave seed 0, task 2).
+        # reason); every other event is dropped.  That predecessor's meeting
+        # is kept however far ahead it is: chain robots need not follow the
+        # messenger on the ring, so it may hear the decision only from us
+        # (dropping it beyond T_h deadlocked 3 of 150 cave_fingers soak runs).
         keep = []
-        soon = self.now + self.config.return_latency_s
         for partner in (self.succ, self.pred):
             if partner in ("", "-") or (partner == self.pred and partner not in ra.chain):
                 continue
             meets = [e for e in self.plan if e.kind == "meet" and e.partner == partner]
-            first = min(meets, key=lambda e: e.time_s) if meets else None
-            if first is not None and (partner == self.succ or first.time_s <= soon):
-                keep.append(first)
+            if meets:
+                keep.append(min(meets, key=lambda e: e.time_s))
         self.plan = [] if direct else keep
         if self.handshake is not None and self.handshake.partner not in [e.partner for e in self.plan]:
             self.handshake = None
