@@ -328,6 +328,25 @@ def test_a_task_robot_whose_task_is_confirmed_waits_for_its_role_at_the_task():
     assert "await_role" in kinds and "await_gave_up" in kinds
 
 
+def test_a_task_robot_that_left_its_task_for_a_meeting_drives_back_to_wait_there():
+    """Cave seed 2, task 4: waiting at p_k, the task robot was given a meeting
+    by a ring change, went there, lost it, and then waited where it stood;
+    the chain formed at p_k without it and took it for lost."""
+    from flykites.agents.interface import NavigateTo, Pose
+    r = robot("robot_4", "", "")
+    r.knowledge.data[:] = 0
+    r.operator = dataclasses.replace(r.operator, point=(-9.0, 1.0), target=(-9.0, 1.0))
+    r.tasks[2] = TaskNews(2, (1.7, 1.7), "robot_4", 1.0, "confirmed", 50.0, stamp_s=90.0)
+    r.awaiting = (2, 100.0)                          # it waited at p_k from t = 100 s
+    r.here, r.now = (0.3, 0.3), 160.0                # and stands elsewhere now, with no event left
+    r.plan = []
+    actions = []
+    r._move(SimpleNamespace(nav=NavStatus.SUCCEEDED, pose=Pose(0.3, 0.3, 0.0), neighbours=frozenset()), actions)
+    goals = [a.goal for a in actions if isinstance(a, NavigateTo)]
+    assert goals and math.dist(goals[-1], (1.7, 1.7)) < 1e-6
+    assert r.awaiting == (2, 100.0)                  # the wait's clock keeps its start
+
+
 def test_a_robot_without_a_confirmed_task_of_its_own_retries_a_missed_meeting():
     from flykites.agents.packets import PlanEvent
     r = robot("robot_4", "robot_3", "robot_5")

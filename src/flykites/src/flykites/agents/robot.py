@@ -1067,6 +1067,17 @@ class FlyKitesRobot:
                     return False
                 self.awaiting = (task.task_id, math.inf)
                 return True
+        if distance(self.here, task.point) > AT_POINT_M:
+            # We left p_k for a meeting (a ring change gave us one) and have
+            # no event left: back to p_k, the wait's clock running on.  The
+            # robot used to wait wherever it stood, and the chain that formed
+            # at p_k without it took it for lost (cave, seed 2, task 4).
+            goal = self.driver.goal
+            idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
+            if (idle or distance(goal, task.point) > 1e-6) and not self._go(task.point, actions):
+                self.await_done[task.task_id] = self.now
+                self.awaiting = None
+                return False
         if self.now - since > TASK_ROBOT_GIVE_UP_T_H * self.config.return_latency_s:
             # Home, where the operator hands over any role it decided for us meanwhile.
             self.await_done[task.task_id] = self.now
