@@ -475,3 +475,30 @@ def test_a_robot_that_follows_the_walking_operator_logs_one_return_per_visit():
         r.plan.append(PlanEvent("return", "operator", (1.0, 1.0), t))
         r._returned([])
     assert [e.time_s for e in r.drain_events() if e.kind == "return"] == [10.0, 40.0]
+
+
+@pytest.mark.parametrize("meet_in_s, visited_s_ago, goes", [(100.0, 1000.0, True), (4.0, 1000.0, False),
+                                                            (100.0, 10.0, False)])
+def test_a_robot_with_nothing_to_explore_before_its_meeting_visits_the_operator_if_it_fits(
+        meet_in_s, visited_s_ago, goes):
+    """Not in the paper: the time a robot would wait at a meeting point
+    carries its data home when the way there and on to the meeting fits
+    (and it has not just been there)."""
+    from flykites.agents.packets import OperatorState, PlanEvent
+    r = robot("robot_4", "robot_3", "robot_5")
+    r.config = r.config.replace(spare_visits=True)
+    r.knowledge.data[:] = 0                                    # a free 2 x 2 m room, no frontier
+    r.here, r.now = (1.0, 1.0), 500.0
+    r.operator = OperatorState((0.2, 0.2), (0.2, 0.2), 400.0)
+    r.at_operator_s = r.now - visited_s_ago
+    ev = PlanEvent("meet", "robot_5", (1.8, 1.8), r.now + meet_in_s)
+    r.plan = [ev]
+    r._explore(ev, [])
+    assert any(e.kind == "return" for e in r.plan) == goes
+    assert any(e.kind == "spare_return" for e in r.drain_events()) == goes
+    off = robot("robot_4", "robot_3", "robot_5")               # the default: no such visit
+    off.knowledge.data[:] = 0
+    off.here, off.now, off.operator, off.at_operator_s = r.here, r.now, r.operator, r.at_operator_s
+    off.plan = [ev]
+    off._explore(ev, [])
+    assert not any(e.kind == "return" for e in off.plan)

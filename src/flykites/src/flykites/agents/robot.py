@@ -37,6 +37,7 @@ Point = Tuple[float, float]
 AT_POINT_M = 0.6          # "at" a meeting point
 EARLY_S = 120.0           # a planned meeting may start this early if the partner is already in range
 HANDSHAKE_TIMEOUT_S = 15.0
+SPARE_VISIT_S = 30.0     # a robot with time to spare before a meeting visits the operator at most this often
 VISIT_GAP_S = 5.0        # contacts with the operator this close together are one visit (one "return" logged)
 SPONTANEOUS_COOLDOWN_S = 30.0
 RETRY_GAP_S = 60.0        # a missed meeting is retried at the same place this much later
@@ -1132,12 +1133,38 @@ class FlyKitesRobot:
         for _, goal in candidates[:3]:
             if self._go(goal, actions):
                 return
+        if ev is not None and ev.kind == "meet" and self._visit_fits(ev, nav):
+            # Not in the paper (config spare_visits, off by default): nothing
+            # to explore before the meeting, but a visit to the operator fits,
+            # so our data goes home now instead of with the next messenger.
+            # Spread only it helped (cave median 1710.5 -> 1633.0 s over ten
+            # seeds); with tasks the missions finished later.
+            self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
+            self.log.add(now, "spare_return", before=ev.partner)
+            self.heading_to = None
+            return
         if target is not None:
             self.heading_to = ev
             self._go(target, actions)
         elif not self.finished and not self._reachable(frontiers, nav):
             self.finished = True
             self._plan_final_return()
+
+    def _visit_fits(self, ev: PlanEvent, nav) -> bool:
+        """Whether we can go to the operator and still be at meeting ``ev``
+        on time, while the operator has not heard from us for SPARE_VISIT_S."""
+        if not self.config.spare_visits or self.role is not None:
+            return False
+        if self.now - self.at_operator_s < SPARE_VISIT_S:
+            return False
+        if self._own_confirmed_task() is not None:
+            return False    # our chain forms at p_k: a task robot away from it is taken for lost
+        home = nav.field(self._operator_point())
+        if home is None:
+            return False
+        way = (home.distance_to(self.here) + home.distance_to(ev.point)) / self.config.robot_speed_mps \
+            * self.config.nav_slack
+        return math.isfinite(way) and self.now + way + 2.0 * EXCHANGE_S + CHECK_PERIOD_S <= ev.time_s
 
     def _go(self, goal: Point, actions: List) -> bool:
         action = self.driver.go(self.here, goal, self.now)
