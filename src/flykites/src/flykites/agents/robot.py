@@ -1072,7 +1072,8 @@ class FlyKitesRobot:
             # We left p_k for a meeting (a ring change gave us one) and have
             # no event left: back to p_k, the wait's clock running on.  The
             # robot used to wait wherever it stood, and the chain that formed
-            # at p_k without it took it for lost (cave, seed 2, task 4).
+            # at p_k without it took it for lost (cave, seed 2, task 4, with
+            # spare_visits on).
             goal = self.driver.goal
             idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
             if (idle or distance(goal, task.point) > 1e-6) and not self._go(task.point, actions):
