@@ -347,3 +347,22 @@ def test_fuzzed_fault_files_raise_only_input_error(tmp_path, seed, edits):
     for f in sched.faults:
         assert getattr(f, "time_s", 0.0) >= 0.0 and getattr(f, "robot", 1) >= 1
         assert 0.0 <= getattr(f, "p", 0.0) <= 1.0
+
+
+def test_the_operator_rejects_one_task_and_postpones_the_other(rooms_world):
+    """The human says no to task 1 and "later" (120 s) to task 2: task 1 ends
+    unserved with the operator's reason and no chain, task 2 is confirmed
+    120 s later than the scripted interaction alone and is served; the
+    mission still ends with the full map."""
+    from tests.test_relay_mode import TASKS
+    schedule = FaultSchedule([OperatorReject(1), OperatorPostpone(2, 120.0)])
+    result = run_mission(rooms_world, method="flykites", robots=ROBOTS, seed=0, tasks=TASKS, time_limit_s=2500,
+                         faults=schedule)
+    m = result.metrics
+    tasks = {t["id"]: t for t in m["tasks"]}
+    assert tasks[1]["completed_s"] is None and tasks[1]["chain_ready_s"] is None
+    assert "rejected" in tasks[1]["unservable_reason"]
+    interaction = result.engine.config.operator_interaction_s
+    assert tasks[2]["confirmed_s"] >= tasks[2]["received_s"] + interaction + 120.0 - 1e-6
+    assert tasks[2]["completed_s"] is not None
+    assert m["operator_map_time_s"] is not None
