@@ -1,0 +1,73 @@
+#!/usr/bin/env python3
+"""Where the spread-to-relay transition (T3) goes, over seeded FlyKites missions.
+
+For every served task of ``flykites`` missions on one world (its task file
+beside it), seeds 0..N-1, splits T3 (confirmed to chain up) into:
+
+* queue: from the operator's confirmation to the task's last assignment
+  (the fleet serves other tasks first, or no messenger has come yet);
+* per chain member: from that assignment to the member's ``relay_role``
+  event (the decision travelling to it), and from there to its
+  ``at_anchor`` event (its way there, with any handover meeting it keeps);
+* chain up: from the last assignment to ``chain_ready_s`` (the slowest
+  member and the task robot).
+
+Prints median, mean and maximum of each, in seconds.
+
+Usage: .venv/bin/python bench/transition_breakdown.py WORLD [--seeds 5]
+"""
+
+import argparse
+import statistics
+import sys
+from typing import Dict, List
+
+from flykites.sim.mission import run_mission
+from flykites.world.model import load_world
+from flykites.world.tasks import load_tasks
+
+
+def _first_after(events, agent: str, kind: str, task_id: int, t0: float) -> List[float]:
+    return [e.time_s for e in events if e.agent == agent and e.kind == kind
+            and dict(e.data).get("task_id") == task_id and e.time_s >= t0]
+
+
+def breakdown(world_path: str, seeds: int) -> Dict[str, List[float]]:
+    """The four lists of durations (s) over ``seeds`` missions on ``world_path``."""
+    world = load_world(world_path)
+    tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
+    out: Dict[str, List[float]] = {"queue": [], "decision": [], "to_anchor": [], "chain_up": []}
+    for seed in range(seeds):
+        res = run_mission(world, method="flykites", robots=8, seed=seed, tasks=tasks, time_limit_s=6000.0)
+        events = res.trace.events
+        for task in res.metrics["tasks"]:
+            assigned = [e for e in events if e.kind == "task_assigned" and dict(e.data).get("task_id") == task["id"]]
+            if not assigned or task["chain_ready_s"] is None:
+                continue
+            last = assigned[-1]
+            out["queue"].append(last.time_s - task["confirmed_s"])
+            out["chain_up"].append(task["chain_ready_s"] - last.time_s)
+            for robot in dict(last.data)["chain"]:
+                role = _first_after(events, robot, "relay_role", task["id"], last.time_s)
+                anchor = _first_after(events, robot, "at_anchor", task["id"], last.time_s)
+                if role and anchor:
+                    out["decision"].append(role[0] - last.time_s)
+                    out["to_anchor"].append(anchor[0] - role[0])
+        print(f"seed {seed}: finish {res.metrics['finish_time_s']} s", file=sys.stderr)
+    return out
+
+
+def main(argv) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("world")
+    ap.add_argument("--seeds", type=int, default=5)
+    args = ap.parse_args(argv[1:])
+    for name, values in breakdown(args.world, args.seeds).items():
+        if values:
+            print(f"{name:10s} median {statistics.median(values):6.1f}  mean {statistics.mean(values):6.1f}  "
+                  f"max {max(values):6.1f}  (n = {len(values)})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
