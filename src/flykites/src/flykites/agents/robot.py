@@ -888,9 +888,7 @@ class FlyKitesRobot:
             self._give_up_role()       # it never got to its place (blocked on our map)
             return
         if distance(self.here, target) > 0.2:
-            goal = self.driver.goal
-            idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
-            if (idle or distance(goal, target) > 1e-6) and not self._go(target, actions):
+            if not self._head_for(target, obs, actions):
                 # The anchor was planned on the operator's map; on ours it may
                 # lie behind a gap we cannot pass: hold the nearest place we
                 # can reach instead of trying forever.
@@ -1060,26 +1058,21 @@ class FlyKitesRobot:
             if distance(self.here, task.point) <= AT_POINT_M:
                 since = self.now
             else:
-                goal = self.driver.goal
-                idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
-                if (idle or distance(goal, task.point) > 1e-6) and not self._go(task.point, actions):
+                if not self._head_for(task.point, obs, actions):
                     self.await_done[task.task_id] = self.now     # p_k out of reach on our map: go home
                     self.awaiting = None
                     return False
                 self.awaiting = (task.task_id, math.inf)
                 return True
-        if distance(self.here, task.point) > AT_POINT_M:
+        if distance(self.here, task.point) > AT_POINT_M and not self._head_for(task.point, obs, actions):
             # We left p_k for a meeting (a ring change gave us one) and have
-            # no event left: back to p_k, the wait's clock running on.  The
+            # no event left: back to p_k, the wait's clock running on (the
             # robot used to wait wherever it stood, and the chain that formed
-            # at p_k without it took it for lost (cave, seed 2, task 4, with
-            # spare_visits on).
-            goal = self.driver.goal
-            idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
-            if (idle or distance(goal, task.point) > 1e-6) and not self._go(task.point, actions):
-                self.await_done[task.task_id] = self.now
-                self.awaiting = None
-                return False
+            # at p_k without it took it for lost: cave, seed 2, task 4, with
+            # spare_visits on); p_k out of reach: go home.
+            self.await_done[task.task_id] = self.now
+            self.awaiting = None
+            return False
         if self.now - since > TASK_ROBOT_GIVE_UP_T_H * self.config.return_latency_s:
             # Home, where the operator hands over any role it decided for us meanwhile.
             self.await_done[task.task_id] = self.now
@@ -1166,6 +1159,13 @@ class FlyKitesRobot:
         way = (home.distance_to(self.here) + home.distance_to(ev.point)) / self.config.robot_speed_mps \
             * self.config.nav_slack
         return math.isfinite(way) and self.now + way + 2.0 * EXCHANGE_S + CHECK_PERIOD_S <= ev.time_s
+
+    def _head_for(self, target: Point, obs: Observation, actions: List) -> bool:
+        """Drive to ``target``: a new goal only when idle or heading elsewhere.
+        False if ``target`` is out of reach on our map."""
+        goal = self.driver.goal
+        idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
+        return not (idle or distance(goal, target) > 1e-6) or self._go(target, actions)
 
     def _go(self, goal: Point, actions: List) -> bool:
         action = self.driver.go(self.here, goal, self.now)
