@@ -27,7 +27,7 @@ from flykites.world.model import load_world
 from flykites.world.tasks import load_tasks
 
 
-def _first_after(events, agent: str, kind: str, task_id: int, t0: float) -> List[float]:
+def _times_after(events, agent: str, kind: str, task_id: int, t0: float) -> List[float]:
     return [e.time_s for e in events if e.agent == agent and e.kind == kind
             and dict(e.data).get("task_id") == task_id and e.time_s >= t0]
 
@@ -48,8 +48,8 @@ def breakdown(world_path: str, seeds: int) -> Dict[str, List[float]]:
             out["queue"].append(last.time_s - task["confirmed_s"])
             out["chain_up"].append(task["chain_ready_s"] - last.time_s)
             for robot in dict(last.data)["chain"]:
-                role = _first_after(events, robot, "relay_role", task["id"], last.time_s)
-                anchor = _first_after(events, robot, "at_anchor", task["id"], last.time_s)
+                role = _times_after(events, robot, "relay_role", task["id"], last.time_s)
+                anchor = _times_after(events, robot, "at_anchor", task["id"], last.time_s)
                 if role and anchor:
                     out["decision"].append(role[0] - last.time_s)
                     out["to_anchor"].append(anchor[0] - role[0])
