@@ -502,3 +502,29 @@ def test_a_robot_with_nothing_to_explore_before_its_meeting_visits_the_operator_
     off.plan = [ev]
     off._explore(ev, [])
     assert not any(e.kind == "return" for e in off.plan)
+
+
+@pytest.mark.parametrize("enabled, frontier_left, goes_home", [(True, False, True), (False, False, False),
+                                                               (True, True, False)])
+def test_a_robot_whose_map_has_no_frontier_left_goes_home_instead_of_waiting_for_its_meetings(
+        enabled, frontier_left, goes_home):
+    """Not in the paper (config home_when_explored): with no frontier left on
+    its map the robot holds the whole place, so it brings the map home now
+    and drops its meetings (cave, seed 3: a robot with the last 2 % waited
+    115 s at a far meeting point).  With a frontier left it keeps them."""
+    from flykites.agents.packets import OperatorState, PlanEvent
+    setup = MissionSetup(grid_shape=(100, 100), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS, start=(1.0, 1.0))
+    r = FlyKitesRobot("robot_4", setup, Config(home_when_explored=enabled))
+    r.pred, r.succ = "robot_3", "robot_5"
+    r.knowledge.data[:] = 0                                    # a free 10 x 10 m room, all known
+    if frontier_left:
+        r.knowledge.data[:, 70:] = -1                          # its east part still unknown
+    r.here, r.now = (5.0, 5.0), 500.0
+    r.operator = OperatorState((1.0, 1.0), (1.0, 1.0), 400.0)  # 5.7 m away: out of link
+    ev = PlanEvent("meet", "robot_5", (6.0, 6.0), r.now + 300.0)
+    r.plan = [ev]
+    r._explore(ev, [])
+    assert (ev not in r.plan) == goes_home
+    assert any(e.kind == "return" for e in r.plan) == goes_home
+    assert any(e.kind == "meeting_dropped" and dict(e.data)["partner"] == "robot_5"
+               for e in r.drain_events()) == goes_home

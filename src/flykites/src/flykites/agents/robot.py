@@ -1127,6 +1127,8 @@ class FlyKitesRobot:
         for _, goal in candidates[:3]:
             if self._go(goal, actions):
                 return
+        if ev is not None and not self.finished and self._home_when_explored(frontiers, nav):
+            return
         if ev is not None and ev.kind == "meet" and self._visit_fits(ev, nav):
             # Not in the paper (config spare_visits, off by default): nothing
             # to explore before the meeting, but a visit to the operator fits,
@@ -1143,6 +1145,26 @@ class FlyKitesRobot:
         elif not self.finished and not self._reachable(frontiers, nav):
             self.finished = True
             self._plan_final_return()
+
+    def _home_when_explored(self, frontiers, nav) -> bool:
+        """Not in the paper (config home_when_explored): with no reachable
+        frontier left on our map, the map we hold is the whole place, so
+        it goes to the operator now instead of after our confirmed meetings
+        (the paper's rule, which kept finished robots waiting at far
+        meeting points for minutes).  The partners count the meetings as
+        missed and go on.  True if we turned home."""
+        if not self.config.home_when_explored or self.role is not None or self._reachable(frontiers, nav):
+            return False
+        if self._own_confirmed_task() is not None or \
+                distance(self.here, self._operator_point()) <= self.config.link_range_m:
+            return False
+        for ev in [e for e in self.plan if e.kind == "meet"]:
+            self.plan.remove(ev)
+            self.log.add(self.now, "meeting_dropped", partner=ev.partner, point=ev.point)
+        self.finished = True
+        self._plan_final_return()
+        self.heading_to = None
+        return True
 
     def _visit_fits(self, ev: PlanEvent, nav) -> bool:
         """Whether we can go to the operator and still be at meeting ``ev``
