@@ -83,3 +83,22 @@ def test_a_pair_whose_frontiers_lie_beyond_the_deadline_goes_for_them():
                          config.replace(relax_for_far_frontiers=False), allow_return=False)
     assert plain.plans[-1].reward_before == 0
     assert plain.meet_time_s <= deadline
+
+
+def test_news_of_a_task_makes_the_planner_the_messenger_while_the_deadline_is_far():
+    """Not in the paper (config task_news_goes_home): a pair that holds news
+    of a task the operator has not heard of sends its messenger now, even
+    with most of T^_h left; without news the return rule sends none."""
+    corridor = np.zeros((20, 300), dtype=np.int8)       # 30 m x 2 m, known free
+    nav = NavGraph(corridor, RES, (0.0, 0.0), radius_m=0.15)
+    here, operator = (5.0, 1.0), (1.0, 1.0)
+    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(8.0, 1.0), goal=(8.0, 1.0),
+                        size=10, gain=40.0)
+    now = 100.0
+    config = Config()
+    quiet = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": now}, {}, operator, config)
+    assert quiet.return_event is None
+    news = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": now}, {}, operator, config,
+                        news_for_operator=True)
+    assert news.return_event is not None
+    assert news.return_event.time_s >= now + 4.0 / config.robot_speed_mps

@@ -528,3 +528,46 @@ def test_a_robot_whose_map_has_no_frontier_left_goes_home_instead_of_waiting_for
     assert any(e.kind == "return" for e in r.plan) == goes_home
     assert any(e.kind == "meeting_dropped" and dict(e.data)["partner"] == "robot_5"
                for e in r.drain_events()) == goes_home
+
+
+@pytest.mark.parametrize("enabled, already_carried, meet_in_s, goes", [
+    (True, False, 300.0, True), (False, False, 300.0, False), (True, True, 300.0, False),
+    (True, False, 10.0, False)])
+def test_a_robot_that_found_a_task_takes_the_news_home_when_the_visit_fits_before_its_meeting(
+        enabled, already_carried, meet_in_s, goes):
+    """Not in the paper (config task_news_goes_home): the news of a task
+    goes home at once (stage T1) when the way to the operator and on to
+    the next meeting fits; not when a messenger already carries it, nor
+    when the meeting is too close."""
+    from flykites.agents.packets import OperatorState, PlanEvent
+    setup = MissionSetup(grid_shape=(100, 100), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS, start=(1.0, 1.0))
+    r = FlyKitesRobot("robot_4", setup, Config(task_news_goes_home=enabled))
+    r.pred, r.succ = "robot_3", "robot_5"
+    r.knowledge.data[:] = 0
+    r.knowledge.data[:, 70:] = -1                              # something left to explore
+    r.here, r.now = (5.0, 5.0), 500.0
+    r.operator = OperatorState((1.0, 1.0), (1.0, 1.0), 400.0)
+    r.tasks[2] = TaskNews(2, (5.5, 5.0), "robot_4", 1.0, discovered_s=490.0, stamp_s=490.0)
+    if already_carried:
+        r.news_sent.add(2)
+    ev = PlanEvent("meet", "robot_5", (6.0, 6.0), r.now + meet_in_s)
+    r.plan = [ev]
+    r._explore(ev, [])
+    assert ev in r.plan
+    assert any(e.kind == "return" for e in r.plan) == goes
+    assert any(e.kind == "news_return" for e in r.drain_events()) == goes
+
+
+def test_the_partner_of_a_messenger_counts_its_task_news_as_carried_home():
+    """A partner whose data left with the planner's messenger sends no
+    second messenger for the same news at its next meeting."""
+    from flykites.agents.packets import MeetingAgreement, PlanEvent
+    r = robot("robot_4", "robot_3", "robot_5")
+    r.now = 200.0
+    r.tasks[2] = TaskNews(2, (1.5, 1.0), "robot_4", 1.0, discovered_s=190.0, stamp_s=190.0)
+    assert [n.task_id for n in r._unsent_news()] == [2]
+    ret = PlanEvent("return", "operator", (1.0, 1.0), 260.0)
+    r._adopt_agreement(MeetingAgreement("robot_3", "robot_4", PlanEvent("meet", "robot_3", (1.0, 1.0), 300.0),
+                                        messenger="robot_3", return_event=ret))
+    assert r._unsent_news() == []
+    assert r.planned_returns["robot_3"] == 260.0

@@ -20,7 +20,7 @@ The relay-mode roles (III-B/C) are layered on top by
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Set, Tuple
 
 import numpy as np
 
@@ -140,6 +140,7 @@ class FlyKitesRobot:
         self.awaiting: Optional[Tuple[int, float]] = None   # (our confirmed task, since) held at p_k without a role
         self.answered: Dict[str, float] = {}   # when we last answered a meeting request we have no event for
         self.await_done: Dict[int, float] = {}   # task -> when we stopped waiting at its p_k (not again)
+        self.news_sent: Set[int] = set()   # discovered tasks a messenger of ours (or our partner) carries home
         self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
@@ -590,7 +591,9 @@ class FlyKitesRobot:
             return
         decision = next_meeting(nav, frontiers, self.here, now, mine, theirs, self.returns,
                                 self.planned_returns, self._operator_point(), self.config,
-                                allow_return=not any(e.kind == "return" for e in self.plan))
+                                allow_return=not any(e.kind == "return" for e in self.plan),
+                                news_for_operator=self.config.task_news_goes_home and
+                                any(n.robot in (self.name, partner) for n in self._unsent_news()))
         for plan in decision.plans:
             self.log.add(now, "planner_call", wall_ms=plan.wall_ms, solver=plan.solver, feasible=plan.feasible,
                          reward=plan.reward)
@@ -600,6 +603,7 @@ class FlyKitesRobot:
             self.plan.append(ret)
             self.planned_returns[self.name] = ret.time_s
             self.mode = "messenger"
+            self.news_sent.update(n.task_id for n in self._unsent_news())
             self.log.add(now, "messenger", arrival_s=ret.time_s)
         self.plan.append(meet)
         self.goals = list(decision.goals_i)
@@ -638,10 +642,16 @@ class FlyKitesRobot:
             self._plan_final_return()
         if agreement.return_event is not None:
             self.planned_returns[planner] = agreement.return_event.time_s
+            self.news_sent.update(n.task_id for n in self._unsent_news())   # it carries our data home
         self.misses[planner] = 0
         self.together[planner] = True
         self.handshake = None
         self._rejoined()
+
+    def _unsent_news(self) -> List[TaskNews]:
+        """Tasks discovered but not yet heard of by the operator, that no
+        messenger we know of carries home."""
+        return [n for n in self.tasks.values() if n.status == "discovered" and n.task_id not in self.news_sent]
 
     def _plan_final_return(self) -> None:
         if not any(e.kind == "return" for e in self.plan):
@@ -1100,6 +1110,16 @@ class FlyKitesRobot:
         here_field = nav.field(self.here)
         if here_field is None:
             return
+        if ev is not None and ev.kind == "meet" and self.config.task_news_goes_home and \
+                any(n.robot == self.name for n in self._unsent_news()) and \
+                self._visit_fits(ev, nav, spare=False):
+            # Not in the paper (config task_news_goes_home): we found a task
+            # and the way to the operator and on to our meeting fits, so the
+            # news goes home now (T1) instead of with a later messenger.
+            self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
+            self.log.add(now, "news_return", before=ev.partner)
+            self.heading_to = None
+            return
         target = None
         if ev is not None:
             target = self._operator_point() if ev.kind == "return" else ev.point
@@ -1166,12 +1186,13 @@ class FlyKitesRobot:
         self.heading_to = None
         return True
 
-    def _visit_fits(self, ev: PlanEvent, nav) -> bool:
+    def _visit_fits(self, ev: PlanEvent, nav, spare: bool = True) -> bool:
         """Whether we can go to the operator and still be at meeting ``ev``
-        on time, while the operator has not heard from us for SPARE_VISIT_S."""
-        if not self.config.spare_visits or self.role is not None:
+        on time; for a ``spare`` visit also only with spare_visits on and
+        when the operator has not heard from us for SPARE_VISIT_S."""
+        if self.role is not None:
             return False
-        if self.now - self.at_operator_s < SPARE_VISIT_S:
+        if spare and (not self.config.spare_visits or self.now - self.at_operator_s < SPARE_VISIT_S):
             return False
         if self._own_confirmed_task() is not None:
             return False    # our chain forms at p_k: a task robot away from it is taken for lost

@@ -69,7 +69,7 @@ def next_meeting(nav: NavGraph, frontiers: Sequence[Frontier], here: Point, now_
                  events_i: Sequence[PlanEvent], events_j: Sequence[PlanEvent],
                  returns: Dict[str, float], planned_returns: Dict[str, float],
                  operator_point: Point, config: Config,
-                 allow_return: bool = True) -> MeetingDecision:
+                 allow_return: bool = True, news_for_operator: bool = False) -> MeetingDecision:
     """Plan the next meeting of the planner i and its partner j (eq. 5 + eq. 6).
 
     Args:
@@ -94,7 +94,7 @@ def next_meeting(nav: NavGraph, frontiers: Sequence[Frontier], here: Point, now_
     deadline = return_deadline(returns, planned_returns, config.return_latency_s)
     plans: List[MeetingPlan] = []
     home = nav.field(operator_point)
-    urgent = deadline - now_s < 0.5 * config.return_latency_s
+    urgent = deadline - now_s < 0.5 * config.return_latency_s or news_for_operator
     if not urgent or not allow_return:
         decision = _solve(nav, frontiers, chosen, here, now_s, events_i, events_j, deadline, config, plans)
         if not allow_return:
