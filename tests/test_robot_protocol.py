@@ -157,6 +157,30 @@ def test_a_relay_whose_anchor_it_cannot_reach_holds_the_nearest_place_it_can():
     assert any(e.kind == "anchor_moved" for e in r.log.drain())
 
 
+def test_a_relay_whose_anchor_lies_off_its_map_drives_to_the_known_place_nearest_to_it():
+    """A relay that held its last task's place has not mapped where the
+    next chain goes: it drives to the reachable place nearest to the anchor
+    (that maps the way on) and keeps the planned anchor; it stood still
+    930 s in a cave_fingers soak run and the chain was given up."""
+    from flykites.agents.interface import NavigateTo, Pose
+    from flykites.agents.packets import RelayAssignment
+    setup = MissionSetup(grid_shape=(100, 100), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS, start=(1.0, 1.0))
+    r = FlyKitesRobot("robot_3", setup, Config())
+    r.knowledge.data[:] = -1
+    r.knowledge.data[:, :50] = 0                        # known free for x < 5 m, unknown beyond
+    anchor = (8.0, 5.0)
+    r.role = RelayAssignment(4, "robot_3", anchor, 1, ("robot_7", "robot_3"), 10.0)
+    r.mode = "transition"
+    r.here, r.now = (1.0, 1.0), 20.0
+    r.role_taken_s = 15.0
+    actions = []
+    r._relay_move(SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.0, 1.0, 0.0)), actions)
+    goals = [a.goal for a in actions if isinstance(a, NavigateTo)]
+    assert goals and 4.0 < goals[-1][0] < 5.0 and abs(goals[-1][1] - 5.0) < 0.5
+    assert r.role.anchor == anchor                       # the chain's place is kept
+    assert not any(e.kind == "anchor_moved" for e in r.log.drain())
+
+
 def test_a_chain_member_that_never_gets_to_its_place_goes_home():
     from flykites.agents.packets import RelayAssignment
     from flykites.agents.robot import RELAY_GIVE_UP_T_H

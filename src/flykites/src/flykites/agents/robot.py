@@ -144,6 +144,7 @@ class FlyKitesRobot:
         self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
+        self.anchor_way: Optional[Point] = None   # a known place on the way to an anchor off our map
         self.here: Point = setup.start
         self.now = 0.0
         self.finished = False
@@ -825,14 +826,18 @@ class FlyKitesRobot:
             self.forward_to = role.chain[role.index - 1]
             self.forward_until = self.now + 3.0
 
-    def _nearest_reachable(self, target: Point, within_m: float = 2.0) -> Optional[Point]:
+    def _nearest_reachable(self, target: Point, within_m: Optional[float] = 2.0) -> Optional[Point]:
         """The node of our navigation graph nearest to ``target`` (metres)
-        among those within ``within_m`` of it that we can reach; None if none."""
+        among those within ``within_m`` of it (None: at any distance) that
+        we can reach; None if none."""
         nav = self.knowledge.nav(self.now)
         field = nav.field(self.here)
         if field is None or nav.n_nodes == 0:
             return None
-        near = [i for i in nav.tree.query_ball_point(target, within_m) if math.isfinite(field.distances[i])]
+        if within_m is None:
+            near = [int(i) for i in np.flatnonzero(np.isfinite(field.distances))]
+        else:
+            near = [i for i in nav.tree.query_ball_point(target, within_m) if math.isfinite(field.distances[i])]
         if not near:
             return None
         best = min(near, key=lambda i: distance(tuple(nav.node_points[i]), target))
@@ -898,6 +903,10 @@ class FlyKitesRobot:
             self._give_up_role()       # it never got to its place (blocked on our map)
             return
         if distance(self.here, target) > 0.2:
+            goal = self.driver.goal
+            if self.anchor_way is not None and goal is not None and distance(goal, self.anchor_way) < 1e-6 and \
+                    obs.nav == NavStatus.ACTIVE and self.now < self.next_check_s:
+                return      # on the way to the anchor through our known map; try it again later
             if not self._head_for(target, obs, actions):
                 # The anchor was planned on the operator's map; on ours it may
                 # lie behind a gap we cannot pass: hold the nearest place we
@@ -907,6 +916,16 @@ class FlyKitesRobot:
                     self.role = dataclasses.replace(role, anchor=alt)
                     self.log.add(self.now, "anchor_moved", task_id=role.task_id, planned=target, held=alt)
                     self._go(alt, actions)
+                else:
+                    # Or it lies in a part we have not mapped (we held our
+                    # last task's place while the others mapped it): drive to
+                    # the reachable place nearest to it, which maps the way
+                    # on (a relay stood 930 s where its last task ended and
+                    # the chain was given up: cave_fingers soak, seed 16).
+                    way = self._nearest_reachable(target, within_m=None)
+                    self.next_check_s = self.now + CHECK_PERIOD_S
+                    if way is not None and distance(way, self.here) > AT_POINT_M and self._head_for(way, obs, actions):
+                        self.anchor_way = way
             return
         if self.mode == "transition":
             self.mode = "task" if role.index == 0 else "relay"

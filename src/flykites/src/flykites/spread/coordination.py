@@ -82,6 +82,11 @@ def next_meeting(nav: NavGraph, frontiers: Sequence[Frontier], here: Point, now_
         returns, planned_returns: t^k_h known to the pair, and arrival times
             of returns already confirmed.
         operator_point: the operator's last known position.
+        allow_return: False when the planner already has a return planned.
+        news_for_operator: the pair holds news of its own task that the
+            operator has not heard of: the planner becomes the messenger now,
+            however much of T^_h is left (not in the paper; config
+            task_news_goes_home).
     """
     speed = config.robot_speed_mps
     slack = config.nav_slack
@@ -94,6 +99,7 @@ def next_meeting(nav: NavGraph, frontiers: Sequence[Frontier], here: Point, now_
     deadline = return_deadline(returns, planned_returns, config.return_latency_s)
     plans: List[MeetingPlan] = []
     home = nav.field(operator_point)
+    # News of a task is what the operator waits for (stage T1): it goes now.
     urgent = deadline - now_s < 0.5 * config.return_latency_s or news_for_operator
     if not urgent or not allow_return:
         decision = _solve(nav, frontiers, chosen, here, now_s, events_i, events_j, deadline, config, plans)
@@ -106,7 +112,8 @@ def next_meeting(nav: NavGraph, frontiers: Sequence[Frontier], here: Point, now_
             return decision
     # Either the check failed, or so little of T^_h is left that no useful
     # meeting fits before it (a careful reading: waiting for the check to
-    # fail only idles the pair): the planner becomes the messenger now.
+    # fail only idles the pair), or the pair has task news: the planner
+    # becomes the messenger now.
     to_op = home.distance_to(here) / speed * slack if home is not None else math.inf
     if not math.isfinite(to_op):
         # The operator's last known place is not linked to us on the merged
