@@ -17,9 +17,11 @@ from flykites.config import Config
 ROBOTS = tuple(f"robot_{i}" for i in range(1, 9))
 
 
-def robot(name: str, pred: str, succ: str) -> FlyKitesRobot:
-    setup = MissionSetup(grid_shape=(20, 20), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS, start=(1.0, 1.0))
-    r = FlyKitesRobot(name, setup, Config())
+def robot(name: str, pred: str, succ: str, cells: int = 20, config: Config = Config()) -> FlyKitesRobot:
+    """A robot on a ``cells`` x ``cells`` grid of 0.1 m cells (default 2 x 2 m)."""
+    setup = MissionSetup(grid_shape=(cells, cells), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS,
+                         start=(1.0, 1.0))
+    r = FlyKitesRobot(name, setup, config)
     r.pred, r.succ = pred, succ
     return r
 
@@ -164,8 +166,7 @@ def test_a_relay_whose_anchor_lies_off_its_map_drives_to_the_known_place_nearest
     930 s in a cave_fingers soak run and the chain was given up."""
     from flykites.agents.interface import NavigateTo, Pose
     from flykites.agents.packets import RelayAssignment
-    setup = MissionSetup(grid_shape=(100, 100), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS, start=(1.0, 1.0))
-    r = FlyKitesRobot("robot_3", setup, Config())
+    r = robot("robot_3", "robot_2", "robot_4", cells=100)
     r.knowledge.data[:] = -1
     r.knowledge.data[:, :50] = 0                        # known free for x < 5 m, unknown beyond
     anchor = (8.0, 5.0)
@@ -537,9 +538,7 @@ def test_a_robot_whose_map_has_no_frontier_left_goes_home_instead_of_waiting_for
     and drops its meetings (cave, seed 3: a robot with the last 2 % waited
     115 s at a far meeting point).  With a frontier left it keeps them."""
     from flykites.agents.packets import OperatorState, PlanEvent
-    setup = MissionSetup(grid_shape=(100, 100), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS, start=(1.0, 1.0))
-    r = FlyKitesRobot("robot_4", setup, Config(home_when_explored=enabled))
-    r.pred, r.succ = "robot_3", "robot_5"
+    r = robot("robot_4", "robot_3", "robot_5", cells=100, config=Config(home_when_explored=enabled))
     r.knowledge.data[:] = 0                                    # a free 10 x 10 m room, all known
     if frontier_left:
         r.knowledge.data[:, 70:] = -1                          # its east part still unknown
@@ -564,9 +563,7 @@ def test_a_robot_that_found_a_task_takes_the_news_home_when_the_visit_fits_befor
     the next meeting fits; not when a messenger already carries it, nor
     when the meeting is too close."""
     from flykites.agents.packets import OperatorState, PlanEvent
-    setup = MissionSetup(grid_shape=(100, 100), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS, start=(1.0, 1.0))
-    r = FlyKitesRobot("robot_4", setup, Config(task_news_goes_home=enabled))
-    r.pred, r.succ = "robot_3", "robot_5"
+    r = robot("robot_4", "robot_3", "robot_5", cells=100, config=Config(task_news_goes_home=enabled))
     r.knowledge.data[:] = 0
     r.knowledge.data[:, 70:] = -1                              # something left to explore
     r.here, r.now = (5.0, 5.0), 500.0

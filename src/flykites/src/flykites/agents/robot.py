@@ -1130,14 +1130,11 @@ class FlyKitesRobot:
         if here_field is None:
             return
         if ev is not None and ev.kind == "meet" and self.config.task_news_goes_home and \
-                any(n.robot == self.name for n in self._unsent_news()) and \
-                self._visit_fits(ev, nav, spare=False):
+                any(n.robot == self.name for n in self._unsent_news()) and self._visit_fits(ev, nav):
             # Not in the paper (config task_news_goes_home): we found a task
             # and the way to the operator and on to our meeting fits, so the
             # news goes home now (T1) instead of with a later messenger.
-            self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
-            self.log.add(now, "news_return", before=ev.partner)
-            self.heading_to = None
+            self._visit_operator("news_return", ev)
             return
         target = None
         if ev is not None:
@@ -1148,10 +1145,12 @@ class FlyKitesRobot:
         live = [g for g in self.goals if self.knowledge.is_frontier_goal(g, 1.5)]
         self.goals = live
         candidates: List[Tuple[float, Point]] = []
+        any_reachable = False       # a frontier we can reach on our map, in time or not
         if frontiers:
             pts = np.array([f.goal for f in frontiers], dtype=float)
             d_here = here_field.distances_to(pts)
             d_event = ev_field.distances_to(pts) if ev_field is not None else np.zeros(len(pts))
+            any_reachable = bool(np.isfinite(d_here).any())
             for k, f in enumerate(frontiers):
                 if not math.isfinite(d_here[k]) or not math.isfinite(d_event[k]):
                     continue
@@ -1166,33 +1165,33 @@ class FlyKitesRobot:
         for _, goal in candidates[:3]:
             if self._go(goal, actions):
                 return
-        if ev is not None and not self.finished and self._home_when_explored(frontiers, nav):
+        if ev is not None and not self.finished and not any_reachable and self._home_when_explored():
             return
-        if ev is not None and ev.kind == "meet" and self._visit_fits(ev, nav):
+        if ev is not None and ev.kind == "meet" and self.config.spare_visits and \
+                now - self.at_operator_s >= SPARE_VISIT_S and self._visit_fits(ev, nav):
             # Not in the paper (config spare_visits, off by default): nothing
-            # to explore before the meeting, but a visit to the operator fits,
-            # so our data goes home now instead of with the next messenger.
-            # Spread only it helped (cave median 1710.5 -> 1633.0 s over ten
-            # seeds); with tasks the missions finished later.
-            self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), now))
-            self.log.add(now, "spare_return", before=ev.partner)
-            self.heading_to = None
+            # to explore before the meeting, but a visit to the operator fits
+            # (and it has not heard from us for SPARE_VISIT_S), so our data
+            # goes home now instead of with the next messenger.  Spread only
+            # it helped (cave median 1710.5 -> 1633.0 s over ten seeds); with
+            # tasks the missions finished later.
+            self._visit_operator("spare_return", ev)
             return
         if target is not None:
             self.heading_to = ev
             self._go(target, actions)
-        elif not self.finished and not self._reachable(frontiers, nav):
+        elif not self.finished and not any_reachable:
             self.finished = True
             self._plan_final_return()
 
-    def _home_when_explored(self, frontiers, nav) -> bool:
-        """Not in the paper (config home_when_explored): with no reachable
-        frontier left on our map, the map we hold is the whole place, so
-        it goes to the operator now instead of after our confirmed meetings
-        (the paper's rule, which kept finished robots waiting at far
-        meeting points for minutes).  The partners count the meetings as
-        missed and go on.  True if we turned home."""
-        if not self.config.home_when_explored or self.role is not None or self._reachable(frontiers, nav):
+    def _home_when_explored(self) -> bool:
+        """Not in the paper (config home_when_explored); called with no
+        reachable frontier left on our map: the map we hold is the whole
+        place, so it goes to the operator now instead of after our confirmed
+        meetings (the paper's rule, which kept finished robots waiting at
+        far meeting points for minutes).  The partners count the meetings
+        as missed and go on.  True if we turned home."""
+        if not self.config.home_when_explored or self.role is not None:
             return False
         if self._own_confirmed_task() is not None or \
                 distance(self.here, self._operator_point()) <= self.config.link_range_m:
@@ -1205,13 +1204,15 @@ class FlyKitesRobot:
         self.heading_to = None
         return True
 
-    def _visit_fits(self, ev: PlanEvent, nav, spare: bool = True) -> bool:
-        """Whether we can go to the operator and still be at meeting ``ev``
-        on time; for a ``spare`` visit also only with spare_visits on and
-        when the operator has not heard from us for SPARE_VISIT_S."""
+    def _visit_operator(self, kind: str, before: PlanEvent) -> None:
+        """Go to the operator now, before meeting ``before`` (logged as ``kind``)."""
+        self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), self.now))
+        self.log.add(self.now, kind, before=before.partner)
+        self.heading_to = None
+
+    def _visit_fits(self, ev: PlanEvent, nav) -> bool:
+        """Whether we can go to the operator and still be at meeting ``ev`` on time."""
         if self.role is not None:
-            return False
-        if spare and (not self.config.spare_visits or self.now - self.at_operator_s < SPARE_VISIT_S):
             return False
         if self._own_confirmed_task() is not None:
             return False    # our chain forms at p_k: a task robot away from it is taken for lost
