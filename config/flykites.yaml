@@ -26,6 +26,7 @@ flykites:
   planner_time_cap_s: 2.0    # safety cap of one meeting-planner call [s]; never hit normally, so runs stay reproducible
   min_meeting_gap_s: 20.0    # shortest time between two meetings of a pair [s]
   relax_for_far_frontiers: true   # stretch a meeting deadline to the nearest frontier when none fits before t + T^_h (not in the paper)
+  messenger_slack_s: .inf    # the messenger's return (eq. 6) is due this long after t + T^_h at the latest [s]; 0: the strict bound, .inf: no bound
   spare_visits: false        # a robot with nothing to explore before its meeting visits the operator if that fits (not in the paper)
   home_when_explored: true   # a robot whose own map has no frontier left drops its meetings and goes home (not in the paper)
   task_news_goes_home: true  # news of a task the operator has not heard of goes home at once (not in the paper)

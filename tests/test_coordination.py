@@ -102,3 +102,27 @@ def test_news_of_a_task_makes_the_planner_the_messenger_while_the_deadline_is_fa
                         news_for_operator=True)
     assert news.return_event is not None
     assert news.return_event.time_s >= now + 4.0 / config.robot_speed_mps
+
+
+def test_the_messengers_return_is_due_within_the_latency_bound():
+    """Eq. 6: the messenger reaches the operator by t + T^_h (config
+    messenger_slack_s = 0); an open window lets the route visit a frontier
+    first and come home after the bound."""
+    corridor = np.zeros((20, 300), dtype=np.int8)       # 30 m x 2 m, known free
+    nav = NavGraph(corridor, RES, (0.0, 0.0), radius_m=0.15)
+    here, operator = (5.0, 1.0), (1.0, 1.0)
+    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(16.0, 1.0), goal=(16.0, 1.0),
+                        size=10, gain=40.0)
+    now = 100.0
+    returns = {"robot_1": now - 50.0}
+    config = Config()
+    deadline = return_deadline(returns, {}, config.return_latency_s)
+    bound = next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator,
+                         config.replace(messenger_slack_s=0.0))
+    assert bound.return_event is not None
+    assert bound.return_event.time_s <= deadline
+    assert bound.meet_time_s > bound.return_event.time_s        # home first, the frontier after
+    loose = next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator,
+                         config.replace(messenger_slack_s=float("inf")))
+    assert loose.return_event.time_s > deadline + 30.0
+

@@ -6,6 +6,7 @@ silent the choice is explained next to the field.
 """
 
 import dataclasses
+import math
 from dataclasses import dataclass, fields
 from typing import Any, Dict, Optional
 
@@ -46,6 +47,9 @@ class Config:
     min_meeting_gap_s: float = 20.0      # shortest useful time between two meetings of a pair
     relax_for_far_frontiers: bool = True  # stretch a meeting's deadline to the nearest frontier when
                                          # none fits before t + T^_h (not in the paper, see coordination)
+    messenger_slack_s: float = math.inf  # the messenger's return (eq. 6) is due this long after t + T^_h
+                                         # at the latest (at once if it cannot make that): 0 is the strict
+                                         # bound; inf lets the route put it anywhere (see README)
     spare_visits: bool = False           # a robot with nothing to explore before its meeting visits the
                                          # operator if that fits (not in the paper; off: see README)
     home_when_explored: bool = True      # a robot whose own map has no frontier left drops its ring
@@ -69,7 +73,8 @@ class Config:
                  lines: Optional[Dict[Any, int]] = None) -> "Config":
         """Check ranges; raise :class:`InputError` naming the field (and line)."""
         positive = [f.name for f in fields(self)
-                    if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction")
+                    if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction",
+                                  "messenger_slack_s")
                     and f.type not in ("bool", bool)]
         for name in positive:
             value = getattr(self, name)
@@ -83,6 +88,9 @@ class Config:
         if not 0.0 < self.max_relay_fraction <= 1.0:
             raise InputError(source, "must be in (0, 1]", field="max_relay_fraction",
                              line=line_of(lines or {}, ("max_relay_fraction",)) if lines else None)
+        if not self.messenger_slack_s >= 0.0:
+            raise InputError(source, "must be >= 0", field="messenger_slack_s",
+                             line=line_of(lines or {}, ("messenger_slack_s",)) if lines else None)
         if self.nav_slack < 1.0:
             raise InputError(source, "must be >= 1", field="nav_slack",
                              line=line_of(lines or {}, ("nav_slack",)) if lines else None)

@@ -128,13 +128,14 @@ def next_meeting(nav: NavGraph, frontiers: Sequence[Frontier], here: Point, now_
     events_i2 = sorted(list(events_i) + [ret], key=lambda e: e.time_s)
     new_deadline = max(deadline, arrival + config.return_latency_s)
     decision = _solve(nav, frontiers, chosen, here, now_s, events_i2, events_j, new_deadline, config, plans,
-                      return_event=ret)
+                      return_event=ret, return_by=deadline + config.messenger_slack_s)
     return decision
 
 
 def _solve(nav: NavGraph, frontiers: Sequence[Frontier], chosen: List[int], here: Point, now_s: float,
            events_i: Sequence[PlanEvent], events_j: Sequence[PlanEvent], deadline: float, config: Config,
-           plans: List[MeetingPlan], return_event: Optional[PlanEvent] = None) -> MeetingDecision:
+           plans: List[MeetingPlan], return_event: Optional[PlanEvent] = None,
+           return_by: float = math.inf) -> MeetingDecision:
     points: List[Point] = [here]
     frontier_nodes = []
     rewards = []
@@ -148,7 +149,16 @@ def _solve(nav: NavGraph, frontiers: Sequence[Frontier], chosen: List[int], here
         for ev in events:
             node = len(points)
             points.append(tuple(ev.point))
-            if ev.kind == "return":
+            if ev is return_event:
+                # Eq. 6: the messenger reaches the operator within the
+                # latency bound, or at once if it cannot (an open window let
+                # the route put it after far frontiers: a return planned
+                # 700 s ahead held every other pair's deadline, and nobody
+                # came home for 290 s; cave seed 7, spread only).
+                # (An hour at most, as for other returns: the solver needs finite windows.)
+                latest = min(max(return_by, ev.time_s), max(ev.time_s, now_s) + 3600.0)
+                out.append(FixedEvent(node, now_s, latest, EXCHANGE_S, "return"))
+            elif ev.kind == "return":
                 out.append(FixedEvent(node, now_s, max(ev.time_s, now_s) + 3600.0, EXCHANGE_S, "return"))
             else:
                 # A confirmed meeting may be reached a little late (the partner
