@@ -30,7 +30,6 @@ flykites:
   spare_visits: false        # a robot with nothing to explore before its meeting visits the operator if that fits (not in the paper)
   home_when_explored: true   # a robot whose own map has no frontier left drops its meetings and goes home (not in the paper)
   task_news_goes_home: true  # news of a task the operator has not heard of goes home at once (not in the paper)
-  close_unseen_frontiers: true   # a frontier still there after a scan from its goal is closed: its unknown side cannot be seen (not in the paper)
   meeting_wait_s: 40.0       # wait limit for a partner that does not come [s]
   nav_slack: 1.15            # safety factor on travel-time estimates [-]
   nav_cache_fleet_mb: 256.0  # cached distance fields of the whole fleet [MiB]; each robot keeps min(8, this / N)

@@ -224,27 +224,3 @@ def test_a_large_fleet_shares_a_fleet_wide_field_cache_budget():
         assert nav.distance((1.0, 1.0), (25.0, 20.0)) == NavGraph(m, RES, ORIGIN, 0.15, 3).distance((1.0, 1.0), (25.0, 20.0))
     assert sizes[8] == min(32, int(8.0 * 2 ** 20) // per_field)
     assert sizes[100] == max(1, int(0.64 * 2 ** 20) // per_field) < sizes[8]
-
-
-def test_close_frontier_walls_off_only_the_cells_near_the_robot():
-    """A frontier that a scan from its goal did not resolve (close_unseen_frontiers)."""
-    setup = MissionSetup(grid_shape=(40, 80), resolution=0.1, origin=(0.0, 0.0), robots=("robot_1",),
-                         start=(1.0, 1.0))
-    m = np.full((40, 80), 100, dtype=np.int8)
-    m[5:35, 5:30] = 0             # a known room, 2.5 m x 3 m
-    m[5:35, 30:] = -1             # unknown beyond its open east side
-    k = MapKnowledge(setup, Config(), data=m)
-    frontiers = k.frontiers(0.0)
-    assert frontiers
-    f = min(frontiers, key=lambda f: f.goal[1])         # the southernmost piece
-    before = k.data.copy()
-    version = k.version
-    closed = k.close_frontier(f, f.goal, radius_m=1.0)
-    assert closed > 0 and k.version == version + 1
-    changed = np.argwhere(k.data != before)
-    assert (before[tuple(changed.T)] == -1).all() and (k.data[tuple(changed.T)] == 100).all()
-    centres = np.column_stack([(changed[:, 1] + 0.5) * 0.1, (changed[:, 0] + 0.5) * 0.1])
-    assert (np.hypot(centres[:, 0] - f.goal[0], centres[:, 1] - f.goal[1]) <= 1.0 + 0.2).all()
-    after = k.frontiers(1.0)
-    assert not any(np.hypot(g.goal[0] - f.goal[0], g.goal[1] - f.goal[1]) < 0.3 for g in after)
-    assert any(g.goal[1] > f.goal[1] + 1.0 for g in after)    # the rest of the side stays open

@@ -56,8 +56,6 @@ class Config:
                                          # meetings and goes home (not in the paper; see README)
     task_news_goes_home: bool = True     # a pair holding news of a task the operator has not heard of
                                          # sends its messenger at once (not in the paper; see README)
-    close_unseen_frontiers: bool = True  # a frontier still there after a scan from its goal is closed
-                                         # (its unknown side cannot be seen; not in the paper, see README)
     meeting_wait_s: float = 40.0         # wait limit for a partner that does not show up
     nav_slack: float = 1.15              # travel-time estimates are multiplied by this for safety
     nav_cache_fleet_mb: float = 256.0    # cached distance fields of the whole fleet (MiB); each agent

@@ -125,33 +125,6 @@ class MapKnowledge:
             self._frontier_key = key
         return self._frontiers
 
-    def close_frontier(self, frontier: Frontier, near: Point, radius_m: float) -> int:
-        """Mark the unknown cells next to ``frontier``'s cells within
-        ``radius_m`` of ``near`` (world metres) as occupied; returns how many.
-
-        For a frontier that a scan from its goal did not resolve: its unknown
-        side lies behind a gap the sensor cannot see through, so no robot
-        can get there either (a one-cell diagonal slit in a bitmap wall kept
-        all eight robots at one such frontier for the rest of the mission:
-        emporium_vasche).  The closed cells travel in the map like any other.
-        """
-        res = self.setup.resolution
-        ox, oy = self.setup.origin
-        rows, cols = self.data.shape
-        changed = 0
-        for r, c in frontier.cells:
-            x, y = ox + (c + 0.5) * res, oy + (r + 0.5) * res
-            if math.hypot(x - near[0], y - near[1]) > radius_m:
-                continue
-            r0, r1, c0, c1 = max(r - 1, 0), min(r + 2, rows), max(c - 1, 0), min(c + 2, cols)
-            window = self.data[r0:r1, c0:c1]
-            unknown = window < 0
-            changed += int(np.count_nonzero(unknown))
-            window[unknown] = 100
-        if changed:
-            self.version += 1
-        return changed
-
     def is_frontier_goal(self, goal: Point, radius_m: float = 1.0) -> bool:
         """Whether some current frontier still has its goal near ``goal``."""
         return any(distance(f.goal, goal) <= radius_m for f in self._frontiers)

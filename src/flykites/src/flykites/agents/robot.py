@@ -61,8 +61,6 @@ CHAIN_SILENT_T_H = 2.0
 CHAIN_STOOD_S = 20.0
 LINK_HOLE_S = 3.0         # a shorter gap in a link (flicker) does not end a run of contact
 HEARTBEAT_FRESH_S = 5.0   # a heartbeat forwarded this recently means the chain below stands
-STILL_SCANNED_S = 3.0     # standing this long at a frontier goal: the arrival scan has been taken
-CLOSE_RADIUS_M = 1.5      # a frontier left after that scan is closed this far around us
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
@@ -160,7 +158,6 @@ class FlyKitesRobot:
         self.forward_until = -math.inf
         self.forward_to = ""
         self.linger_until = -math.inf
-        self.still_since = 0.0       # since when we stand where we are (a scan was taken on arrival)
 
     # ---------------------------------------------------------------- interface
     def known_map(self) -> np.ndarray:
@@ -171,8 +168,6 @@ class FlyKitesRobot:
 
     def step(self, obs: Observation):
         self.now = now = obs.time_s
-        if distance(obs.pose.xy, self.here) > 0.05:
-            self.still_since = now
         self.here = obs.pose.xy
         self.knowledge.apply(obs.scan)
         actions: List = []
@@ -1130,14 +1125,6 @@ class FlyKitesRobot:
         then any other reachable frontier that still lets us be on time."""
         now = self.now
         frontiers = self.knowledge.frontiers(now)
-        if self.config.close_unseen_frontiers and now - self.still_since >= STILL_SCANNED_S:
-            # Not in the paper: a frontier whose goal we stand at, scanned
-            # from here, that is still a frontier cannot be seen past.
-            stuck = [f for f in frontiers if distance(f.goal, self.here) <= AT_POINT_M]
-            closed = sum(self.knowledge.close_frontier(f, self.here, CLOSE_RADIUS_M) for f in stuck)
-            if closed:
-                self.log.add(now, "frontier_closed", point=self.here, cells=closed)
-                frontiers = self.knowledge.frontiers(now)
         nav = self.knowledge.nav(now)
         here_field = nav.field(self.here)
         if here_field is None:
