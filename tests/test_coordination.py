@@ -20,6 +20,15 @@ def two_rooms() -> NavGraph:
     return NavGraph(m, RES, (0.0, 0.0), radius_m=0.15)
 
 
+def corridor_pair(frontier_x: float):
+    """A 30 m x 2 m known-free corridor: the pair at x = 5 m, the operator at
+    x = 1 m, one frontier (gain 40) at ``frontier_x``."""
+    nav = NavGraph(np.zeros((20, 300), dtype=np.int8), RES, (0.0, 0.0), radius_m=0.15)
+    goal = (frontier_x, 1.0)
+    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=goal, goal=goal, size=10, gain=40.0)
+    return nav, (5.0, 1.0), (1.0, 1.0), frontier
+
+
 def test_a_confirmed_event_nobody_can_reach_gives_a_finite_meeting_time():
     """An infeasible plan with an unreachable event once made the pair meet
     at t = inf, which froze both robots for the rest of the mission."""
@@ -89,11 +98,7 @@ def test_news_of_a_task_makes_the_planner_the_messenger_while_the_deadline_is_fa
     """Not in the paper (config task_news_goes_home): a pair that holds news
     of a task the operator has not heard of sends its messenger now, even
     with most of T^_h left; without news the return rule sends none."""
-    corridor = np.zeros((20, 300), dtype=np.int8)       # 30 m x 2 m, known free
-    nav = NavGraph(corridor, RES, (0.0, 0.0), radius_m=0.15)
-    here, operator = (5.0, 1.0), (1.0, 1.0)
-    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(8.0, 1.0), goal=(8.0, 1.0),
-                        size=10, gain=40.0)
+    nav, here, operator, frontier = corridor_pair(8.0)
     now = 100.0
     config = Config()
     quiet = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": now}, {}, operator, config)
@@ -108,11 +113,7 @@ def test_the_messengers_return_is_due_within_the_latency_bound():
     """Eq. 6: the messenger reaches the operator by t + T^_h (config
     messenger_slack_s = 0); an open window lets the route visit a frontier
     first and come home after the bound."""
-    corridor = np.zeros((20, 300), dtype=np.int8)       # 30 m x 2 m, known free
-    nav = NavGraph(corridor, RES, (0.0, 0.0), radius_m=0.15)
-    here, operator = (5.0, 1.0), (1.0, 1.0)
-    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(16.0, 1.0), goal=(16.0, 1.0),
-                        size=10, gain=40.0)
+    nav, here, operator, frontier = corridor_pair(16.0)
     now = 100.0
     returns = {"robot_1": now - 50.0}
     config = Config()
