@@ -74,7 +74,7 @@ class Config:
         """Check ranges; raise :class:`InputError` naming the field (and line)."""
         positive = [f.name for f in fields(self)
                     if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction",
-                                  "messenger_slack_s")
+                                      "messenger_slack_s")
                     and f.type not in ("bool", bool)]
         for name in positive:
             value = getattr(self, name)

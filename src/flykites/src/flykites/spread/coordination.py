@@ -149,17 +149,18 @@ def _solve(nav: NavGraph, frontiers: Sequence[Frontier], chosen: List[int], here
         for ev in events:
             node = len(points)
             points.append(tuple(ev.point))
-            if ev is return_event:
-                # Eq. 6: the messenger reaches the operator within the
-                # latency bound, or at once if it cannot (an open window let
-                # the route put it after far frontiers: a return planned
-                # 700 s ahead held every other pair's deadline, and nobody
-                # came home for 290 s; cave seed 7, spread only).
-                # (An hour at most, as for other returns: the solver needs finite windows.)
-                latest = min(max(return_by, ev.time_s), max(ev.time_s, now_s) + 3600.0)
+            if ev.kind == "return":
+                # Any time within an hour (the solver needs finite windows).
+                latest = max(ev.time_s, now_s) + 3600.0
+                if ev is return_event:
+                    # Eq. 6's new return is due by ``return_by`` (config
+                    # messenger_slack_s), or at once if it cannot make that:
+                    # with the open window the route may put it after far
+                    # frontiers (cave seed 7, spread only: a return planned
+                    # 700 s ahead held every pair's deadline, and nobody
+                    # came home for 290 s).
+                    latest = min(latest, max(return_by, ev.time_s))
                 out.append(FixedEvent(node, now_s, latest, EXCHANGE_S, "return"))
-            elif ev.kind == "return":
-                out.append(FixedEvent(node, now_s, max(ev.time_s, now_s) + 3600.0, EXCHANGE_S, "return"))
             else:
                 # A confirmed meeting may be reached a little late (the partner
                 # waits up to meeting_wait_s); an overdue one is due right now.
