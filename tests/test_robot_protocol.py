@@ -182,6 +182,34 @@ def test_a_relay_whose_anchor_lies_off_its_map_drives_to_the_known_place_nearest
     assert not any(e.kind == "anchor_moved" for e in r.log.drain())
 
 
+def test_a_robot_whose_way_home_lies_off_its_map_drives_to_the_known_place_nearest_to_it():
+    """The operator's point, planned on the operator's map, may lie where
+    the robot's own map has a gap: the robot heads for the reachable place
+    nearest to it, and waiting there counts as waiting at the operator's
+    point (a robot that retried the point every step stood still for the
+    rest of a willow mission)."""
+    from flykites.agents.interface import NavigateTo
+    from flykites.agents.packets import OperatorState, PlanEvent
+    from flykites.agents.robot import OPERATOR
+    r = robot("robot_3", "", "", cells=100)
+    r.knowledge.data[:] = -1
+    r.knowledge.data[:, :50] = 0                        # known free for x < 5 m, unknown beyond
+    home = (8.0, 5.0)
+    r.operator = r.operator_heard = OperatorState(home, home, 10.0)
+    r.here, r.now = (1.0, 1.0), 20.0
+    r.plan = [PlanEvent("return", OPERATOR, home, 20.0)]
+    obs = SimpleNamespace(nav=NavStatus.IDLE, neighbours={})
+    actions = []
+    r._move(obs, actions)
+    goals = [a.goal for a in actions if isinstance(a, NavigateTo)]
+    assert goals and 4.0 < goals[-1][0] < 5.0 and abs(goals[-1][1] - 5.0) < 0.5
+    assert [e.kind for e in r.log.drain() if e.kind == "return_detour"] == ["return_detour"]
+    r.here = goals[-1]
+    r.now = 20.0 + r.config.meeting_wait_s + 1.0
+    r._events(obs, [])
+    assert r.plan == [] and "return_missed" in [e.kind for e in r.log.drain()]
+
+
 def test_a_chain_member_that_never_gets_to_its_place_goes_home():
     from flykites.agents.packets import RelayAssignment
     from flykites.agents.robot import RELAY_GIVE_UP_T_H

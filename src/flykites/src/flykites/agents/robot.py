@@ -145,6 +145,7 @@ class FlyKitesRobot:
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
         self.anchor_way: Optional[Point] = None   # a known place on the way to an anchor off our map
+        self.return_way: Optional[Tuple[Point, Point]] = None   # (operator point off our map, the place we head for)
         self.here: Point = setup.start
         self.now = 0.0
         self.finished = False
@@ -452,8 +453,7 @@ class FlyKitesRobot:
             if OPERATOR in obs.neighbours:
                 if self.now - self.last_contact.get(OPERATOR, -math.inf) >= 2.0:
                     self._send_data(OPERATOR, actions, meeting_with=OPERATOR)
-            elif distance(self.here, self._operator_point()) < AT_POINT_M and \
-                    self.now > ev.time_s + self.config.meeting_wait_s:
+            elif self._at_return_place() and self.now > ev.time_s + self.config.meeting_wait_s:
                 self.plan.remove(ev)
                 self.log.add(self.now, "return_missed", point=self.here)
                 if self.mode == "messenger":
@@ -1034,7 +1034,7 @@ class FlyKitesRobot:
             target = self._operator_point() if ev.kind == "return" else ev.point
             if self.heading_to is ev:
                 if idle and distance(self.here, target) > AT_POINT_M:
-                    self._go(target, actions)
+                    self._go_to_event(ev, target, actions)
                 elif idle and ev.kind == "meet" and ev.time_s - now > SPARE_S and now >= self.next_check_s:
                     # Early at the meeting point: a frontier whose round trip
                     # still fits before the meeting beats waiting (_explore
@@ -1047,7 +1047,7 @@ class FlyKitesRobot:
                 self.next_check_s = now + CHECK_PERIOD_S
                 if self._must_leave(ev, target):
                     self.heading_to = ev
-                    self._go(target, actions)
+                    self._go_to_event(ev, target, actions)
                     return
         if not idle and now < self.next_check_s - CHECK_PERIOD_S + 0.01:
             return
@@ -1179,7 +1179,7 @@ class FlyKitesRobot:
             return
         if target is not None:
             self.heading_to = ev
-            self._go(target, actions)
+            self._go_to_event(ev, target, actions)
         elif not self.finished and not any_reachable:
             self.finished = True
             self._plan_final_return()
@@ -1229,6 +1229,34 @@ class FlyKitesRobot:
         goal = self.driver.goal
         idle = goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE)
         return not (idle or distance(goal, target) > 1e-6) or self._go(target, actions)
+
+    def _go_to_event(self, ev: PlanEvent, target: Point, actions: List) -> bool:
+        """Drive to ``target``, the place of event ``ev``.  A return whose
+        operator point is off our map (the operator's target, planned on its
+        map, lies where ours has a gap) heads for the reachable place nearest
+        to it instead: a robot that retried the point every step stood still
+        for the rest of the mission (willow, seed 4).  Not in the paper."""
+        if self._go(target, actions):
+            return True
+        if ev.kind != "return":
+            return False
+        if self.return_way is None or self.return_way[0] != target:
+            way = self._nearest_reachable(target, within_m=None)
+            if way is None:
+                return False
+            self.return_way = (target, way)
+            self.log.add(self.now, "return_detour", target=target, way=way)
+        way = self.return_way[1]
+        return distance(way, self.here) > AT_POINT_M and self._go(way, actions)
+
+    def _at_return_place(self) -> bool:
+        """At the operator's point, or at the nearest place to it we can
+        reach when it is off our map (see _go_to_event)."""
+        target = self._operator_point()
+        if distance(self.here, target) < AT_POINT_M:
+            return True
+        way = self.return_way
+        return way is not None and way[0] == target and distance(self.here, way[1]) < AT_POINT_M
 
     def _go(self, goal: Point, actions: List) -> bool:
         action = self.driver.go(self.here, goal, self.now)
