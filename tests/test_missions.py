@@ -64,3 +64,24 @@ def test_operator_update_gap_is_bounded(spread_run):
     """eq. 6: someone returns about every T_h; the slack is the travel back."""
     gap = spread_run.metrics["max_operator_update_gap_s"]
     assert gap is not None and gap <= 60.0 + 150.0
+
+
+def test_a_full_comm_robot_does_not_go_back_to_a_frontier_goal_it_scanned_from():
+    """A frontier left after the scan on arrival hides from its goal; going
+    back kept every robot of a willow mission standing at one for good."""
+    import math
+    from flykites.agents.interface import MissionSetup, NavigateTo, NavStatus, Observation, Pose
+    from flykites.config import Config
+    from flykites.methods.full_comm import FullCommRobot, SharedBoard
+    setup = MissionSetup(grid_shape=(100, 100), resolution=0.1, origin=(0.0, 0.0), robots=("robot_1",),
+                         start=(1.0, 5.0))
+    board = SharedBoard(setup, Config())
+    board.knowledge.data[:, :50] = 0                   # known free for x < 5 m, unknown beyond
+    r = FullCommRobot("robot_1", setup, Config(), board)
+    frontiers = board.knowledge.frontiers(0.0)
+    nearest = min(frontiers, key=lambda f: math.dist(f.goal, (1.0, 5.0)))
+    r.driver.goal = nearest.goal
+    actions = r.step(Observation(time_s=10.0, pose=Pose(nearest.goal[0], nearest.goal[1], 0.0),
+                                 nav=NavStatus.SUCCEEDED))
+    goals = [a.goal for a in actions if isinstance(a, NavigateTo)]
+    assert goals and goals[0] != nearest.goal and goals[0] in [f.goal for f in frontiers]

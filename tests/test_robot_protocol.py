@@ -210,6 +210,29 @@ def test_a_robot_whose_way_home_lies_off_its_map_drives_to_the_known_place_neare
     assert r.plan == [] and "return_missed" in [e.kind for e in r.log.drain()]
 
 
+def test_a_robot_does_not_go_back_to_a_frontier_goal_it_reached_and_scanned_from():
+    """A frontier left after the scan on arrival hides from its goal (behind
+    a pillar, as seen from there): the robot takes another frontier instead
+    of standing there again (willow: full-comm robots stood at such goals
+    for the whole mission)."""
+    from flykites.agents.interface import NavigateTo, Observation, Pose
+    r = robot("robot_3", "", "", cells=100)
+    r.knowledge.data[:] = -1
+    r.knowledge.data[:, :50] = 0                        # known free for x < 5 m, unknown beyond
+    r.here, r.now = (1.0, 5.0), 10.0
+    frontiers = r.knowledge.frontiers(10.0)
+    nav = r.knowledge.nav(10.0)
+    nearest = min(frontiers, key=lambda f: math.dist(f.goal, r.here))
+    r.driver.goal = nearest.goal
+    r.step(Observation(time_s=20.0, pose=Pose(nearest.goal[0], nearest.goal[1], 0.0), nav=NavStatus.SUCCEEDED))
+    left = r._reachable(r.knowledge.frontiers(20.0), nav)
+    assert nearest.goal not in [f.goal for f in left] and len(left) == len(frontiers) - 1
+    goals = []
+    r._explore(None, goals)
+    goals = [a.goal for a in goals if isinstance(a, NavigateTo)]
+    assert goals and goals[0] != nearest.goal and goals[0] in [f.goal for f in left]
+
+
 def test_a_chain_member_that_never_gets_to_its_place_goes_home():
     from flykites.agents.packets import RelayAssignment
     from flykites.agents.robot import RELAY_GIVE_UP_T_H

@@ -21,6 +21,13 @@ from .interface import AgentEvent, MapPatch, MissionSetup, NavigateTo, event
 Point = Tuple[float, float]
 
 
+def goal_key(goal: Point) -> Point:
+    """A goal (x, y) metres rounded to 0.1 mm, for sets of visited goals:
+    frontier goals are navigation nodes, whose coordinates repeat exactly
+    across map updates."""
+    return (round(goal[0], 4), round(goal[1], 4))
+
+
 def distance(a: Point, b: Point) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
 

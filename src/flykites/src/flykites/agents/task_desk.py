@@ -57,6 +57,10 @@ NOTICE_S = 5.0            # an end-of-task or re-plan notice is sent down the ch
 # the chain carries it here.  A relay that stood there this many T_h with no
 # news since of an i_k last heard of at p_k means i_k is gone (dead or stuck).
 TASK_ROBOT_ABSENT_T_H = 3.0
+# sep takes exploration as over when the operator's map did not grow for this
+# many T_h while this share of the fleet brought its data (see _exploration_over).
+SEP_QUIET_T_H = 5.0
+SEP_QUIET_SHARE = 0.5
 
 
 @dataclass
@@ -128,6 +132,10 @@ class TaskDesk:
         self.rejected: Dict[int, str] = {}
         self.waiting: List[str] = []     # released robots waiting at the operator to rejoin
         self.postponed: Dict[int, float] = {}
+        self.map_version = -1            # sep: the operator map's version when it last grew ...
+        self.quiet_since_s = 0.0         # ... when that was ...
+        self.quiet_visitors: Set[str] = set()   # ... and who brought data since without growing it
+        self.exploration_over_s: Optional[float] = None   # sep: when it took exploration as over
 
     # -- the human's actions (the scripted operator and the rviz GUI call these) ---------
     def confirm_task(self, task_id: int, duration_s: Optional[float] = None) -> bool:
@@ -554,7 +562,7 @@ class TaskDesk:
 
     def try_assign(self, messenger: str) -> None:
         """Serve the most urgent confirmed task the fleet can serve now."""
-        if self.options.serve_after_exploration and not self._explored():
+        if self.options.serve_after_exploration and not self._exploration_over(messenger):
             return
         for rec in self._by_priority():
             if rec.status != "confirmed":
@@ -645,6 +653,31 @@ class TaskDesk:
         op.log.add(now, "task_chain_tightened", task_id=rec.task_id, relays=topo.n_relays,
                    anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
                    operator_moves=walk)
+
+    def _exploration_over(self, messenger: str) -> bool:
+        """sep's gate: serve only once exploration is over (V-C).  The
+        operator cannot know that it is; it takes it as over when its map
+        has no reachable frontier (:meth:`_explored`), or when its map did
+        not grow for SEP_QUIET_T_H x T_h while SEP_QUIET_SHARE of the fleet
+        brought data.  Not in the paper: a frontier that no scan resolves
+        from any place a robot gets to (hidden behind a pillar) kept sep
+        from serving at all on willow.  Called on each robot's delivery;
+        once over, exploration stays over (sep explores first, then serves)."""
+        op = self.op
+        if self.exploration_over_s is not None:
+            return True
+        if op.knowledge.version != self.map_version:
+            self.map_version = op.knowledge.version
+            self.quiet_since_s = op.now
+            self.quiet_visitors = set()
+        else:
+            self.quiet_visitors.add(messenger)
+        quiet = op.now - self.quiet_since_s >= SEP_QUIET_T_H * op.config.return_latency_s and \
+            len(self.quiet_visitors) >= SEP_QUIET_SHARE * len(op.setup.robots)
+        if quiet or self._explored():
+            self.exploration_over_s = op.now
+            op.log.add(op.now, "exploration_over", quiet=quiet)
+        return self.exploration_over_s is not None
 
     def _explored(self) -> bool:
         op = self.op
