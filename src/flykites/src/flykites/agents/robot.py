@@ -961,8 +961,8 @@ class FlyKitesRobot:
         goal (its unknown side hides behind a pillar or a corner as seen from
         there); going back only stood us there again until the next meeting
         (willow: full-comm robots stood at such goals for the whole
-        mission).  Not in the paper.  Once the map changes the piece gets a
-        goal elsewhere, and that one is tried."""
+        mission).  Not in the paper.  A goal elsewhere for the same piece
+        (the map changed) is tried."""
         return [f for f in frontiers if goal_key(f.goal) not in self.scanned_from]
 
     def _reachable(self, frontiers, nav):
