@@ -142,22 +142,6 @@ def test_pieces_without_a_goal_node_are_dropped():
     assert find_frontiers(m, nav, RES, ORIGIN, min_cells=1) == []
 
 
-@pytest.mark.parametrize("width, kept", [(2, False), (6, True)])
-def test_a_slit_narrower_than_the_robot_has_no_frontier(width, kept):
-    """A gap in the room's wall, seen through to unknown space: a 0.2 m slit
-    (every cell next to a wall, so no robot can be centred in it) gives no
-    frontier although a goal node sees it; a 0.6 m door does."""
-    m = np.full((30, 40), 100, dtype=np.int8)
-    m[1:29, 1:25] = 0
-    m[14:14 + width, 25:29] = 0       # the gap through the wall, 4 cells deep
-    m[10:20, 29:] = -1                # unknown beyond it
-    nav = nav_of(m)
-    assert frontier_cells(m).sum() == width
-    frontiers = find_frontiers(m, nav, RES, ORIGIN, min_cells=1)
-    assert len(frontiers) == int(kept)
-    check_goals(frontiers, nav)
-
-
 def test_gain_is_larger_toward_large_unknown_areas():
     m = np.full((80, 120), 100, dtype=np.int8)   # known rock, except:
     m[31:50, 41:60] = 0           # a known room

@@ -5,9 +5,7 @@ boundary of the explored area that the paper finds by a BFS over its local
 map M_i; here it is one vectorised test with shifted arrays.  Frontier cells
 are grouped 8-connected, small groups are dropped as noise, long ones are cut
 into pieces of about ``cluster_m``, and each piece gets a goal: a navigation
-graph node near it from which it is in line of sight.  A piece the robot
-cannot be centred on anywhere (a slit narrower than the robot) is dropped too:
-nobody can pass it, and the scan may never resolve it.
+graph node near it from which it is in line of sight.
 
 Conventions: maps are int8 (H, W), -1 unknown, 0 free, 100 occupied, row 0 at
 the bottom; cells are [row, col]; points are world (x, y) metres.
@@ -155,8 +153,7 @@ def find_frontiers(map_data: np.ndarray, nav: NavGraph, resolution: float, origi
 
     Returns:
         Frontiers sorted by the (row, col) of their first cell, ids 0..; pieces
-        with no reachable goal node, and pieces with no cell in ``nav.trav``
-        (a slit narrower than the robot), are dropped.  The goal is the node nearest
+        with no reachable goal node are dropped.  The goal is the node nearest
         the piece's centroid among the candidate nodes (the ``goal_candidates``
         nearest nodes within ``goal_radius_m`` of each sampled cell) that see
         that cell along a straight line of known free cells, taken from the
@@ -229,16 +226,10 @@ def find_frontiers(map_data: np.ndarray, nav: NavGraph, resolution: float, origi
     first_cell = np.full(n_pieces, np.iinfo(np.int64).max)
     np.minimum.at(first_cell, piece, flat)
     cells_rc = np.stack([rows, cols], axis=1).astype(np.int64)
-    # A piece none of whose cells a robot can be centred on (each lies nearer
-    # than the robot radius to a known wall) is a slit: the robot cannot
-    # pass it, and the 4-connected rays of the scan may never resolve it
-    # (a 0.2 m diagonal slit in emporium_vasche's outer wall held all eight
-    # robots at one goal for the rest of the mission).
-    passable = np.bincount(piece, weights=nav.trav[rows, cols], minlength=n_pieces) > 0
     out: List[Frontier] = []
     for p in np.argsort(first_cell, kind="stable"):
         g = int(goal_node[p])
-        if g < 0 or not passable[p]:
+        if g < 0:
             continue
         cells = cells_rc[by_piece[bounds[p]:bounds[p + 1]]]
         out.append(Frontier(id=len(out), cells=cells,
