@@ -3,12 +3,13 @@
 :class:`MapKnowledge` is a robot's (or the operator's) local map M_i with a
 lazily rebuilt navigation graph.  :class:`Driver` turns a goal into a
 :class:`NavigateTo` with a path planned on that map and notices when the
-transport reports a failure.
+transport reports a failure.  :class:`ScannedGoals` remembers the goals a
+robot reached and scanned from.
 """
 
 import math
 import weakref
-from typing import List, Optional, Tuple
+from typing import List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -16,16 +17,42 @@ from ..config import Config
 from ..frontier import Frontier, find_frontiers
 from ..mapping import apply_patch, merge_into
 from ..nav import DistanceField, GraphPool, NavGraph
-from .interface import AgentEvent, MapPatch, MissionSetup, NavigateTo, event
+from .interface import AgentEvent, MapPatch, MissionSetup, NavigateTo, NavStatus, event
 
 Point = Tuple[float, float]
 
+AT_POINT_M = 0.6          # "at" a goal or a meeting point
 
-def goal_key(goal: Point) -> Point:
-    """A goal (x, y) metres rounded to 0.1 mm, for sets of visited goals:
-    frontier goals are navigation nodes, whose coordinates repeat exactly
-    across map updates."""
+
+def _goal_key(goal: Point) -> Point:
+    """A goal (x, y) metres rounded to 0.1 mm: frontier goals are navigation
+    nodes, whose coordinates repeat exactly across map updates."""
     return (round(goal[0], 4), round(goal[1], 4))
+
+
+class ScannedGoals:
+    """The goals a robot reached and scanned from (the transport scans on
+    arrival), and the frontiers whose goal is not one of them.
+
+    A frontier still there after that scan cannot be resolved from its goal
+    (its unknown side hides behind a pillar or a corner as seen from there);
+    going back only stood the robot there again (willow: every full-comm
+    robot for the whole mission, FlyKites robots until their next meeting).
+    A goal elsewhere for the same piece (the map changed) is tried.  Not in
+    the paper.
+    """
+
+    def __init__(self) -> None:
+        self._keys: Set[Point] = set()
+
+    def note(self, nav: NavStatus, goal: Optional[Point], here: Point) -> None:
+        """Record ``goal`` if the transport reports it reached and we stand at it."""
+        if nav == NavStatus.SUCCEEDED and goal is not None and distance(goal, here) <= AT_POINT_M:
+            self._keys.add(_goal_key(goal))
+
+    def unscanned(self, frontiers: Sequence[Frontier]) -> List[Frontier]:
+        """The frontiers whose goal we have not scanned from, in their order."""
+        return [f for f in frontiers if _goal_key(f.goal) not in self._keys]
 
 
 def distance(a: Point, b: Point) -> float:

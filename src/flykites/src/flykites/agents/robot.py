@@ -27,14 +27,13 @@ import numpy as np
 from ..config import Config
 from ..nav import GraphPool
 from ..spread.coordination import EXCHANGE_S, next_meeting
-from .base import Driver, EventLog, MapKnowledge, distance, goal_key
+from .base import AT_POINT_M, Driver, EventLog, MapKnowledge, ScannedGoals, distance
 from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
 from .packets import (ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState, PlanEvent,
                       RelayAssignment, RingChange, RobotState, TaskNews, as_pairs)
 
 Point = Tuple[float, float]
 
-AT_POINT_M = 0.6          # "at" a meeting point
 EARLY_S = 120.0           # a planned meeting may start this early if the partner is already in range
 HANDSHAKE_TIMEOUT_S = 15.0
 SPARE_VISIT_S = 30.0     # a robot with time to spare before a meeting visits the operator at most this often
@@ -146,7 +145,7 @@ class FlyKitesRobot:
         self.next_check_s = 0.0
         self.anchor_way: Optional[Point] = None   # a known place on the way to an anchor off our map
         self.return_way: Optional[Tuple[Point, Point]] = None   # (operator point off our map, the place we head for)
-        self.scanned_from: Set[Point] = set()   # goals we reached and scanned from (rounded, see _unscanned)
+        self.scanned = ScannedGoals()   # frontier goals we reached and scanned from
         self.here: Point = setup.start
         self.now = 0.0
         self.finished = False
@@ -172,9 +171,7 @@ class FlyKitesRobot:
         self.now = now = obs.time_s
         self.here = obs.pose.xy
         self.knowledge.apply(obs.scan)
-        goal = self.driver.goal
-        if obs.nav == NavStatus.SUCCEEDED and goal is not None and distance(goal, self.here) <= AT_POINT_M:
-            self.scanned_from.add(goal_key(goal))     # the transport scans on arrival
+        self.scanned.note(obs.nav, self.driver.goal, self.here)
         actions: List = []
         for det in obs.detections:
             self._on_detection(det, now)
@@ -955,22 +952,12 @@ class FlyKitesRobot:
                 return
             actions.append(Send(Packet(self.name, up, ChainPing(role.task_id, self.now))))
 
-    def _unscanned(self, frontiers):
-        """Frontiers whose goal is not a place we reached and scanned from.
-        A frontier still there after that scan cannot be resolved from its
-        goal (its unknown side hides behind a pillar or a corner as seen from
-        there); going back only stood us there again until the next meeting
-        (willow: full-comm robots stood at such goals for the whole
-        mission).  Not in the paper.  A goal elsewhere for the same piece
-        (the map changed) is tried."""
-        return [f for f in frontiers if goal_key(f.goal) not in self.scanned_from]
-
     def _reachable(self, frontiers, nav):
         """Frontiers whose goal can be reached from here on our map and that
-        a scan from their goal may still resolve (:meth:`_unscanned`): the
+        a scan from their goal may still resolve (:class:`ScannedGoals`): the
         others (behind a gap narrower than the robot) do not keep us exploring."""
         field = nav.field(self.here)
-        frontiers = self._unscanned(frontiers)
+        frontiers = self.scanned.unscanned(frontiers)
         if field is None or not frontiers:
             return []
         dist = field.distances_to(np.array([f.goal for f in frontiers], dtype=float))
@@ -1140,7 +1127,7 @@ class FlyKitesRobot:
         """Next frontier: first the ones allotted by the last meeting plan,
         then any other reachable frontier that still lets us be on time."""
         now = self.now
-        frontiers = self._unscanned(self.knowledge.frontiers(now))
+        frontiers = self.scanned.unscanned(self.knowledge.frontiers(now))
         nav = self.knowledge.nav(now)
         here_field = nav.field(self.here)
         if here_field is None:

@@ -9,13 +9,12 @@ assistance task (it has no chain to form); tasks it meets are only counted.
 """
 
 import math
-from typing import Dict, Set, Tuple
+from typing import Dict, Tuple
 
 import numpy as np
 
-from ..agents.base import Driver, EventLog, MapKnowledge, distance, goal_key
+from ..agents.base import Driver, EventLog, MapKnowledge, ScannedGoals, distance
 from ..agents.interface import MissionSetup, NavStatus, Observation, Stop
-from ..agents.robot import AT_POINT_M
 from ..config import Config
 
 Point = Tuple[float, float]
@@ -43,7 +42,7 @@ class FullCommRobot:
         self.log = EventLog(name)
         self.next_check_s = 0.0
         self.idle = False
-        self.scanned_from: Set[Point] = set()   # goals reached and scanned from (see FlyKitesRobot._unscanned)
+        self.scanned = ScannedGoals()   # frontier goals reached and scanned from
 
     def known_map(self) -> np.ndarray:
         return self.board.knowledge.data
@@ -58,8 +57,7 @@ class FullCommRobot:
             self.log.add(obs.time_s, "task_discovered", task_id=det.task_id)
         here = obs.pose.xy
         goal = self.driver.goal
-        if obs.nav == NavStatus.SUCCEEDED and goal is not None and distance(goal, here) <= AT_POINT_M:
-            self.scanned_from.add(goal_key(goal))
+        self.scanned.note(obs.nav, goal, here)
         need = (goal is None or obs.nav in (NavStatus.SUCCEEDED, NavStatus.FAILED, NavStatus.IDLE))
         if not need and obs.time_s >= self.next_check_s:
             # Re-check now and then whether the frontier we drive to still exists.
@@ -73,9 +71,7 @@ class FullCommRobot:
     def _choose(self, here: Point, now_s: float):
         knowledge = self.board.knowledge
         self.board.claims.pop(self.name, None)
-        # A frontier left after a scan from its goal is not resolved by going
-        # there again: every robot stood at such a goal for good on willow.
-        frontiers = [f for f in knowledge.frontiers(now_s) if goal_key(f.goal) not in self.scanned_from]
+        frontiers = self.scanned.unscanned(knowledge.frontiers(now_s))
         nav = knowledge.nav(now_s)
         field = nav.field(here)
         if not frontiers or field is None:
