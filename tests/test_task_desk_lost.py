@@ -27,6 +27,7 @@ def test_a_silent_robot_is_lost_but_not_one_waiting_for_its_chain():
     for k, name in enumerate(ROBOTS):
         heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    assert op.desk.confirm_task(7, 30.0)
     horizon = 4.0 * op.config.return_latency_s
     op.now = 0.5 * horizon
     assert op.desk.lost_robots() == []
@@ -34,6 +35,32 @@ def test_a_silent_robot_is_lost_but_not_one_waiting_for_its_chain():
     lost = op.desk.lost_robots()
     assert "robot_1" in lost and "robot_3" in lost
     assert "robot_2" not in lost  # it asked for help and waits at p_k: silence is expected
+
+
+def test_a_task_robot_already_silent_when_its_task_was_confirmed_is_lost():
+    """A live i_k explores until the confirmation reaches it, so its silence
+    before the confirmation is no wait at p_k (soak, cave_fingers 12: the
+    chain of a robot dead for 1900 s held two relays for 16 T_h)."""
+    op = operator_at(0.0)
+    for k, name in enumerate(ROBOTS):
+        heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
+    horizon = 4.0 * op.config.return_latency_s
+    op.now = 3.0 * horizon
+    for name in ("robot_1", "robot_3", "robot_4"):
+        heard(op, name, op.now, "", "")
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=5.0))
+    assert "robot_2" in op.desk.lost_robots()        # received, not yet confirmed, silent for 3 x 4 T_h
+    assert op.desk.confirm_task(7, 30.0)
+    assert "robot_2" in op.desk.lost_robots()        # and so it was when confirmed
+    op.desk._replan_broken()
+    assert op.desk.tasks[7].status == "unservable" and "lost" in op.desk.tasks[7].reason
+    heard(op, "robot_2", op.now + 1.0, "", "", mode="spread")   # it was only out of reach
+    op.now += 2.0
+    op.desk._replan_broken()
+    assert op.desk.tasks[7].status == "confirmed"    # reopened
+    assert "robot_2" not in op.desk.lost_robots()    # heard since: it may wait at p_k from now on
+    op.now += 10.0 * horizon
+    assert "robot_2" not in op.desk.lost_robots()
 
 
 def test_a_robot_dropped_as_lost_goes_back_into_the_ring_when_heard_again():

@@ -292,6 +292,17 @@ class TaskDesk:
                 # A new chain starts a new wait for its relays: count from its assignment.
                 heard = max([heard] + [ra.stamp_s for ra in task.roles.values()])
             if task is None and self._asks(name):
+                asked = [r for r in self.tasks.values() if r.robot == name and r.status in ("received", "confirmed")]
+                if all(heard < (r.confirmed_s if r.confirmed_s >= 0.0 else op.now) - horizon for r in asked):
+                    # Its newest news was past the lost limit already when
+                    # its task was confirmed: a live i_k explores until it
+                    # learns of the confirmation, so its silence then was not
+                    # the wait at p_k (not in the paper; without this a dead
+                    # i_k held its chain's relays for 16 T_h: soak,
+                    # cave_fingers 12).  If it was only out of reach, its
+                    # task reopens when it is heard of (_reopen_heard).
+                    lost.append(name)
+                    continue
                 # It waits at p_k for its chain, out of everyone's way and
                 # reach: silence is expected.  A dead one is found when its
                 # chain is assigned (the "assigned" limit below).
