@@ -643,3 +643,22 @@ def test_the_partner_of_a_messenger_counts_its_task_news_as_carried_home():
                                         messenger="robot_3", return_event=ret))
     assert r._unsent_news() == []
     assert r.planned_returns["robot_3"] == 260.0
+
+
+@pytest.mark.parametrize("walk_m, first", [(10.0, "stood"), (30.0, "task")])
+def test_after_a_short_walk_a_robot_looks_where_the_operator_stood_before_newer_task_places(walk_m, first):
+    """A short walk (an announcement, III-B3 (II)) may never have begun: its
+    echo was lost.  Soak, cave_fingers 12: every robot searched three far
+    task places found after that news first, and the operator, which never
+    left, heard of nobody from 60 s to 2300 s.  After a long walk (for a
+    chain) the task place still comes first."""
+    from flykites.agents.packets import OperatorState
+    r = robot("robot_3", "robot_2", "robot_4")
+    stood, target = (4.0, 14.0), (4.0 + walk_m, 14.0)
+    r.operator = r.operator_heard = OperatorState(stood, target, 100.0)
+    r.here = target
+    r.tasks[2] = TaskNews(2, (60.0, 40.0), "robot_7", 1.0, "discovered", stamp_s=200.0)
+    r._search_operator()
+    assert r.operator.target == target              # the first miss: wait here
+    r._search_operator()
+    assert r.operator.target == (stood if first == "stood" else (60.0, 40.0))

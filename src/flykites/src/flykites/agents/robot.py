@@ -145,6 +145,7 @@ class FlyKitesRobot:
         self.next_check_s = 0.0
         self.anchor_way: Optional[Point] = None   # a known place on the way to an anchor off our map
         self.return_way: Optional[Tuple[Point, Point]] = None   # (operator point off our map, the place we head for)
+        self.return_way_tried_s = -math.inf    # when we last tried the operator point itself
         self.scanned = ScannedGoals()   # frontier goals we reached and scanned from
         self.here: Point = setup.start
         self.now = 0.0
@@ -508,7 +509,16 @@ class FlyKitesRobot:
             # the operator left on a direct transition just after our
             # return, and robots that searched only robot positions did not
             # find it for 300 s).
-            for group in newer[:2] + [stood, asked] + newer[2:] + [seen, heard]:
+            # A short walk we heard of (an announcement, III-B3 (II)) may
+            # never have begun: its echo was lost, and the operator still
+            # stands where it told it.  Look there before crossing the map to
+            # the open tasks (soak, cave_fingers 12: every robot searched the
+            # three far task places first, and the operator, which never
+            # left, heard of nobody from 60 s to 2300 s).
+            short = distance(self.operator_heard.point, self.operator_heard.target) <= \
+                2.0 * self.config.operator_step_m
+            order = [stood] + newer[:2] + [asked] if short else newer[:2] + [stood, asked]
+            for group in order + newer[2:] + [seen, heard]:
                 for _, point in sorted(group, key=lambda sp: -sp[0]):
                     if fresh(tuple(point)):
                         self.operator = OperatorState(tuple(point), tuple(point), self.operator.stamp_s)
@@ -1238,9 +1248,14 @@ class FlyKitesRobot:
         operator point is off our map (the operator's target, planned on its
         map, lies where ours has a gap) heads for the reachable place nearest
         to it instead: a robot that retried the point every step stood still
-        for the rest of the mission (willow, seed 4).  Not in the paper."""
-        if self._go(target, actions):
-            return True
+        for the rest of the mission (willow, seed 4).  Not in the paper.
+        The point itself is tried again every CHECK_PERIOD_S (the map may
+        have filled the gap), not every step."""
+        detour = ev.kind == "return" and self.return_way is not None and self.return_way[0] == target
+        if not detour or self.now - self.return_way_tried_s >= CHECK_PERIOD_S:
+            self.return_way_tried_s = self.now
+            if self._go(target, actions):
+                return True
         if ev.kind != "return":
             return False
         if self.return_way is None or self.return_way[0] != target:
