@@ -168,3 +168,24 @@ def test_the_task_of_a_robot_that_died_does_not_hold_the_mission_open():
     assert not monitor.all_finished(engine)
     engine.bodies["robot_2"].alive = False
     assert monitor.all_finished(engine) and monitor.unservable[1] == DEAD_TASK_ROBOT
+
+
+def test_a_task_given_up_for_a_robot_presumed_lost_holds_the_mission_open_while_it_lives():
+    """sep, cave seed 0: the task robot gave its wait up just before its
+    chain's decision reached it, the operator presumed it lost, and the
+    mission ended while the robot was on its way home (80 % of tasks)."""
+    from flykites.agents.task_desk import presumed_lost_reason
+    from flykites.config import Config
+    from flykites.sim.task_monitor import DEAD_TASK_ROBOT, TaskMonitor
+    from flykites.world.tasks import TaskSpec
+    monitor = TaskMonitor([TaskSpec(1, (3.0, 3.0), 1.0, 30.0)], None, Config())
+    reasons = {1: presumed_lost_reason("robot_2")}
+    operator = SimpleNamespace(serves_tasks=True, unservable_reason=reasons.get)
+    engine = SimpleNamespace(agents={OPERATOR: operator}, bodies={"robot_2": SimpleNamespace(alive=True)})
+    monitor.tasks[1].robot = "robot_2"
+    assert not monitor.all_finished(engine)            # alive: the task may reopen
+    reasons[1] = "no path from the operator to the task"
+    assert monitor.all_finished(engine)                # a final reason ends it
+    reasons[1] = presumed_lost_reason("robot_2")
+    engine.bodies["robot_2"].alive = False
+    assert monitor.all_finished(engine) and monitor.unservable[1] == DEAD_TASK_ROBOT

@@ -61,6 +61,13 @@ TASK_ROBOT_ABSENT_T_H = 3.0
 # many T_h while this share of the fleet brought its data (see _exploration_over).
 SEP_QUIET_T_H = 5.0
 SEP_QUIET_SHARE = 0.5
+PRESUMED_LOST_PREFIX = "the task robot "   # the start of the reason a task is given up for its robot presumed lost
+
+
+def presumed_lost_reason(robot: str) -> str:
+    """The unservable reason of a task given up because its robot was
+    presumed lost: provisional, the task reopens when the robot is heard of."""
+    return f"{PRESUMED_LOST_PREFIX}{robot} was lost"
 
 
 @dataclass
@@ -363,7 +370,7 @@ class TaskDesk:
             return
         for rec in self.tasks.values():
             if rec.status in ("confirmed", "received") and rec.robot in lost:
-                self._unservable(rec, f"the task robot {rec.robot} was lost")
+                self._unservable(rec, presumed_lost_reason(rec.robot))
                 rec.robot_lost_s = self.op.now
             if rec.status == "assigned" and lost & set(rec.chain):
                 if rec.robot in lost:
@@ -372,7 +379,7 @@ class TaskDesk:
                     # i_k that was only waiting at p_k for a chain whose
                     # decision never reached the others gives up too and
                     # comes home: then the task reopens (_reopen_heard).
-                    self._unservable(rec, f"the task robot {rec.robot} was lost")
+                    self._unservable(rec, presumed_lost_reason(rec.robot))
                     rec.robot_lost_s = self.op.now
                 else:
                     rec.status = "confirmed"

@@ -46,11 +46,11 @@ import numpy as np
 
 from ..agents.interface import OPERATOR
 from ..errors import InputError
+from ..agents.task_desk import PRESUMED_LOST_PREFIX
 from .task_monitor import DEAD_TASK_ROBOT
 
 FAILURE_KINDS = ("deadlock", "raised", "lost_map_data", "unserved_task")
 DEFAULT_UNSERVED = "not served before the mission ended"   # metrics' reason when nobody gave one
-LOST_PREFIX = "the task robot"   # the desk's reason when it presumed the task robot lost
 FAULT_WINDOW_S = 1500.0          # random faults strike within this much of the start
 MOVE_M = 0.5                  # a robot that got this far from its mark made progress
 CHECK_S = 5.0                 # the watch samples every 5 s of mission time
@@ -297,7 +297,7 @@ def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
         if t["completed_s"] is None and reason == DEAD_TASK_ROBOT:
             moot.append(t["id"])
             continue
-        if t["completed_s"] is not None or not (reason == DEFAULT_UNSERVED or reason.startswith(LOST_PREFIX)):
+        if t["completed_s"] is not None or not (reason == DEFAULT_UNSERVED or reason.startswith(PRESUMED_LOST_PREFIX)):
             continue
         robot = t.get("robot")
         (moot if robot is not None and robot not in alive else left).append(t["id"])

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Set, Tuple
 
 from ..agents.interface import OPERATOR
+from ..agents.task_desk import PRESUMED_LOST_PREFIX
 from ..config import Config
 from ..world.tasks import TaskSpec
 
@@ -91,7 +92,11 @@ class TaskMonitor:
     def all_finished(self, engine) -> bool:
         """Every task is accomplished, or was reported unservable by the
         operator, or is moot because its robot died; or the method serves
-        no tasks at all."""
+        no tasks at all.  A task given up because its robot was presumed
+        lost is not finished while that robot lives: the operator reopens it
+        when the robot is heard of (sep, cave seed 0: the task robot gave its
+        wait up 21 s before its chain's decision could reach it, and the
+        mission ended while it was on its way home)."""
         if not getattr(engine.agents.get(OPERATOR), "serves_tasks", False):
             return True
         operator = engine.agents[OPERATOR]
@@ -106,7 +111,7 @@ class TaskMonitor:
                 self.unservable[tid] = DEAD_TASK_ROBOT
                 continue
             reason = operator.unservable_reason(tid) if hasattr(operator, "unservable_reason") else None
-            if reason:
+            if reason and not (reason.startswith(PRESUMED_LOST_PREFIX) and body is not None):
                 self.unservable[tid] = reason
                 continue
             self.unservable.pop(tid, None)     # the operator opened it again
