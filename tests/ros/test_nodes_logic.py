@@ -228,6 +228,20 @@ def test_monitor_checks_tasks_from_true_poses_and_waits_for_them():
     assert by_id[2]["unservable_reason"] == "needs 9 relays"
 
 
+def test_monitor_keeps_the_mission_open_for_a_task_whose_robot_was_only_presumed_lost():
+    from flykites.agents.task_desk import presumed_lost_reason
+    from flykites.comm import LineOfSightModel
+    from flykites.world.tasks import TaskSpec
+    g = corridor()
+    mon = MissionMonitor(g, (2.05, 1.55), 0.15, coverage_goal=0.99, tasks=[TaskSpec(1, (10.0, 3.0), 1.0, 2.0)],
+                         link_model=LineOfSightModel(g, 5.0))
+    mon.operator_map_at(np.where(mon.reachable, 0, -1).astype(np.int8), 1.0)
+    mon.event(event(2.0, OPERATOR, "task_unservable", task_id=1, reason=presumed_lost_reason("robot_1")))
+    assert not mon.done                          # it reopens when robot_1 is heard of
+    mon.event(event(3.0, OPERATOR, "task_unservable", task_id=1, reason="no path to the task"))
+    assert mon.done
+
+
 # --------------------------------------------------------------------------- conversions
 
 def test_event_round_trip_keeps_points_and_numbers():

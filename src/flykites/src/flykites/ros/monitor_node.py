@@ -33,6 +33,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from flykites.agents.interface import OPERATOR, AgentEvent
+from flykites.agents.task_desk import PRESUMED_LOST_PREFIX
 from flykites.grid import Grid
 from flykites.mapping import coverage, known_free_area_m2, reachable_mask
 from flykites.sim.metrics import task_entries, task_summary
@@ -118,10 +119,15 @@ class MissionMonitor:
         self.task_monitor.observe(t, positions, owners, links, seen)
 
     def tasks_finished(self) -> bool:
-        """Every task accomplished (from the truth) or reported unservable by the operator."""
+        """Every task accomplished (from the truth) or reported unservable by
+        the operator, for a reason other than its robot presumed lost: that
+        task reopens when the robot is heard of, and no robot dies here (the
+        embedded simulator ends such a mission only once the robot died)."""
         if self.task_monitor is None:
             return True
-        return all(truth.completed_s is not None or tid in self.task_monitor.unservable
+        unservable = self.task_monitor.unservable
+        return all(truth.completed_s is not None or
+                   (tid in unservable and not unservable[tid].startswith(PRESUMED_LOST_PREFIX))
                    for tid, truth in self.task_monitor.tasks.items())
 
     def detection(self, task_id: int, robot: str, t: float) -> None:
