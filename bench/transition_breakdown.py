@@ -10,7 +10,10 @@ beside it), seeds 0..N-1, splits T3 (confirmed to chain up) into:
   event (the decision travelling to it), and from there to its
   ``at_anchor`` event (its way there, with any handover meeting it keeps);
 * chain up: from the last assignment to ``chain_ready_s`` (the slowest
-  member and the task robot).
+  member and the task robot);
+* for the slowest member of each chain (the last at its anchor): the
+  decision's way to it, then its time in transition with a handover
+  meeting still ahead (stage I of III-C1), then its drive to the anchor.
 
 Prints median, mean and maximum of each, in seconds.
 
@@ -20,7 +23,7 @@ Usage: .venv/bin/python bench/transition_breakdown.py WORLD [--seeds 5]
 import argparse
 import statistics
 import sys
-from typing import Dict, List
+from typing import Dict, List, Tuple
 
 from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
@@ -36,9 +39,22 @@ def breakdown(world_path: str, seeds: int) -> Dict[str, List[float]]:
     """The four lists of durations (s) over ``seeds`` missions on ``world_path``."""
     world = load_world(world_path)
     tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
-    out: Dict[str, List[float]] = {"queue": [], "decision": [], "to_anchor": [], "chain_up": []}
+    out: Dict[str, List[float]] = {"queue": [], "decision": [], "to_anchor": [], "chain_up": [],
+                                   "slowest_decision": [], "slowest_handover": [], "slowest_drive": []}
     for seed in range(seeds):
-        res = run_mission(world, method="flykites", robots=8, seed=seed, tasks=tasks, time_limit_s=6000.0)
+        # (robot, task) -> seconds in transition with a handover meeting ahead, and without
+        phases: Dict[Tuple[str, int], List[float]] = {}
+
+        def watch(engine) -> None:
+            for name, agent in engine.agents.items():
+                role = getattr(agent, "role", None)
+                if role is None or agent.mode != "transition":
+                    continue
+                spent = phases.setdefault((name, role.task_id), [0.0, 0.0])
+                spent[0 if agent.plan else 1] += engine.config.dt_s
+
+        res = run_mission(world, method="flykites", robots=8, seed=seed, tasks=tasks, time_limit_s=6000.0,
+                          on_step=watch)
         events = res.trace.events
         for task in res.metrics["tasks"]:
             assigned = [e for e in events if e.kind == "task_assigned" and dict(e.data).get("task_id") == task["id"]]
@@ -47,12 +63,20 @@ def breakdown(world_path: str, seeds: int) -> Dict[str, List[float]]:
             last = assigned[-1]
             out["queue"].append(last.time_s - task["confirmed_s"])
             out["chain_up"].append(task["chain_ready_s"] - last.time_s)
+            arrivals = {}
             for robot in dict(last.data)["chain"]:
                 role = _times_after(events, robot, "relay_role", task["id"], last.time_s)
                 anchor = _times_after(events, robot, "at_anchor", task["id"], last.time_s)
                 if role and anchor:
                     out["decision"].append(role[0] - last.time_s)
                     out["to_anchor"].append(anchor[0] - role[0])
+                    arrivals[robot] = (anchor[0], role[0])
+            if arrivals:
+                slowest = max(arrivals, key=lambda r: arrivals[r][0])
+                handover, drive = phases.get((slowest, task["id"]), [0.0, 0.0])
+                out["slowest_decision"].append(arrivals[slowest][1] - last.time_s)
+                out["slowest_handover"].append(handover)
+                out["slowest_drive"].append(drive)
         print(f"seed {seed}: finish {res.metrics['finish_time_s']} s", file=sys.stderr)
     return out
 
@@ -64,7 +88,7 @@ def main(argv) -> int:
     args = ap.parse_args(argv[1:])
     for name, values in breakdown(args.world, args.seeds).items():
         if values:
-            print(f"{name:10s} median {statistics.median(values):6.1f}  mean {statistics.mean(values):6.1f}  "
+            print(f"{name:16s} median {statistics.median(values):6.1f}  mean {statistics.mean(values):6.1f}  "
                   f"max {max(values):6.1f}  (n = {len(values)})")
     return 0
 
