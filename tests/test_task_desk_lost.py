@@ -57,7 +57,7 @@ def test_a_task_robot_already_silent_when_its_task_was_confirmed_is_lost():
     heard(op, "robot_2", op.now + 1.0, "", "", mode="spread")   # it was only out of reach
     op.now += 2.0
     op.desk._replan_broken()
-    assert op.desk.tasks[7].status == "confirmed"    # reopened
+    assert op.desk.tasks[7].status == "confirmed"    # reopened, confirmed as before
     assert "robot_2" not in op.desk.lost_robots()    # heard since: it may wait at p_k from now on
     op.now += 10.0 * horizon
     assert "robot_2" not in op.desk.lost_robots()
@@ -91,6 +91,7 @@ def test_a_task_given_up_for_its_lost_robot_reopens_when_the_robot_is_heard_of()
     for k, name in enumerate(ROBOTS):
         heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    assert op.desk.confirm_task(7, 30.0)
     rec = op.desk.tasks[7]
     rec.status, rec.chain = "assigned", ("robot_2", "robot_3")
     rec.roles = {"robot_2": RelayAssignment(7, "robot_2", (3.0, 3.0), 0, rec.chain, 0.0)}
@@ -127,6 +128,7 @@ def chain_assigned_at_10s():
     for k, name in enumerate(ROBOTS):
         heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    assert op.desk.confirm_task(7, 30.0)      # a chain is assigned only to a confirmed task
     op.now = 10.0
     assigned_by_commit(op, "robot_3")
     return op, op.desk.tasks[7]
@@ -348,3 +350,29 @@ def test_a_robot_just_inserted_is_not_taken_off_the_ring_by_its_older_state():
     op.states["robot_3"] = RobotState("robot_3", (1.0, 1.0), 109.5, "idle", (), "", "")
     op._after_update("robot_3")
     assert "robot_3" not in op.desk.ring and "robot_3" in op.desk.waiting
+
+
+def test_a_task_given_up_before_its_confirmation_reopens_for_the_operator_to_confirm():
+    """op-dm, cave_fingers seed 1: a task given up while only received came
+    back "confirmed" without a confirmation time, so the lost rule counted
+    from now and its robot, waiting at p_k, was presumed lost again."""
+    op = operator_at(0.0)
+    for k, name in enumerate(ROBOTS):
+        heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
+    horizon = 4.0 * op.config.return_latency_s
+    op.now = 3.0 * horizon
+    for name in ("robot_1", "robot_3", "robot_4"):
+        heard(op, name, op.now, "", "")
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=5.0))
+    op.desk._replan_broken()
+    rec = op.desk.tasks[7]
+    assert rec.status == "unservable" and rec.confirmed_s < 0.0     # given up while only received
+    heard(op, "robot_2", op.now + 1.0, "", "", mode="spread")
+    op.now += 2.0
+    op.desk._replan_broken()
+    assert rec.status == "received" and rec.confirm_due_s > op.now  # back on the operator's desk (T2)
+    op.now = rec.confirm_due_s
+    op.desk.tick()
+    assert rec.status in ("confirmed", "assigned") and rec.confirmed_s == op.now
+    op.now += 2.0 * horizon                                         # it waits at p_k, silent
+    assert "robot_2" not in op.desk.lost_robots()

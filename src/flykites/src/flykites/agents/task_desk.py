@@ -70,6 +70,12 @@ def presumed_lost_reason(robot: str) -> str:
     return f"{PRESUMED_LOST_PREFIX}{robot} was lost"
 
 
+def is_provisional(reason: str) -> bool:
+    """Whether an unservable ``reason`` is :func:`presumed_lost_reason`'s:
+    the task reopens when its robot is heard of, so it does not end a mission."""
+    return reason.startswith(PRESUMED_LOST_PREFIX)
+
+
 @dataclass
 class TaskRecord:
     task_id: int
@@ -302,7 +308,8 @@ class TaskDesk:
                 asked = [r for r in self.tasks.values() if r.robot == name and r.status in ("received", "confirmed")]
                 if all(heard < (r.confirmed_s if r.confirmed_s >= 0.0 else op.now) - horizon for r in asked):
                     # Its newest news was past the lost limit already when
-                    # its task was confirmed: a live i_k explores until it
+                    # its task was confirmed (or now, for a task not yet
+                    # confirmed): a live i_k explores until it
                     # learns of the confirmation, so its silence then was not
                     # the wait at p_k (not in the paper; without this a dead
                     # i_k held its chain's relays for 16 T_h: soak,
@@ -461,7 +468,16 @@ class TaskDesk:
         for rec in self._by_priority():
             if rec.status == "unservable" and rec.robot_lost_s is not None and \
                     self._last_heard(rec.robot) > rec.robot_lost_s:
-                rec.status = "confirmed"
+                if rec.confirmed_s < 0.0:
+                    # Given up before the operator confirmed it: back to the
+                    # operator's desk (T2 again).  Reopened as "confirmed",
+                    # its confirmation was skipped and the lost rule counted
+                    # from now, so its robot, waiting at p_k, was presumed
+                    # lost again (op-dm, cave_fingers seed 1: 826 s later).
+                    rec.status = "received"
+                    rec.confirm_due_s = self.op.now + self.op.config.operator_interaction_s
+                else:
+                    rec.status = "confirmed"
                 rec.reason = ""
                 rec.robot_lost_s = None
                 rec.robot_wait_s = -1.0

@@ -33,7 +33,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from flykites.agents.interface import OPERATOR, AgentEvent
-from flykites.agents.task_desk import PRESUMED_LOST_PREFIX
+from flykites.agents.task_desk import is_provisional
 from flykites.grid import Grid
 from flykites.mapping import coverage, known_free_area_m2, reachable_mask
 from flykites.sim.metrics import task_entries, task_summary
@@ -127,7 +127,7 @@ class MissionMonitor:
             return True
         unservable = self.task_monitor.unservable
         return all(truth.completed_s is not None or
-                   (tid in unservable and not unservable[tid].startswith(PRESUMED_LOST_PREFIX))
+                   (tid in unservable and not is_provisional(unservable[tid]))
                    for tid, truth in self.task_monitor.tasks.items())
 
     def detection(self, task_id: int, robot: str, t: float) -> None:

@@ -46,7 +46,7 @@ import numpy as np
 
 from ..agents.interface import OPERATOR
 from ..errors import InputError
-from ..agents.task_desk import PRESUMED_LOST_PREFIX
+from ..agents.task_desk import is_provisional
 from .task_monitor import DEAD_TASK_ROBOT
 
 FAILURE_KINDS = ("deadlock", "raised", "lost_map_data", "unserved_task")
@@ -297,7 +297,7 @@ def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
         if t["completed_s"] is None and reason == DEAD_TASK_ROBOT:
             moot.append(t["id"])
             continue
-        if t["completed_s"] is not None or not (reason == DEFAULT_UNSERVED or reason.startswith(PRESUMED_LOST_PREFIX)):
+        if t["completed_s"] is not None or not (reason == DEFAULT_UNSERVED or is_provisional(reason)):
             continue
         robot = t.get("robot")
         (moot if robot is not None and robot not in alive else left).append(t["id"])

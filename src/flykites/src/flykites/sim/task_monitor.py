@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Set, Tuple
 
 from ..agents.interface import OPERATOR
-from ..agents.task_desk import PRESUMED_LOST_PREFIX
+from ..agents.task_desk import is_provisional
 from ..config import Config
 from ..world.tasks import TaskSpec
 
@@ -101,6 +101,7 @@ class TaskMonitor:
             return True
         operator = engine.agents[OPERATOR]
         bodies = getattr(engine, "bodies", {})
+        finished = True
         for tid, truth in self.tasks.items():
             if truth.completed_s is not None:
                 continue
@@ -111,12 +112,14 @@ class TaskMonitor:
                 self.unservable[tid] = DEAD_TASK_ROBOT
                 continue
             reason = operator.unservable_reason(tid) if hasattr(operator, "unservable_reason") else None
-            if reason and not (reason.startswith(PRESUMED_LOST_PREFIX) and body is not None):
+            if reason:
                 self.unservable[tid] = reason
+                if is_provisional(reason) and body is not None:
+                    finished = False   # its robot lives: the task may reopen (the reason stays on record)
                 continue
             self.unservable.pop(tid, None)     # the operator opened it again
             return False
-        return True
+        return finished
 
 
 def _adjacency(links) -> Dict[str, Set[str]]:
