@@ -36,22 +36,22 @@ def _times_after(events, agent: str, kind: str, task_id: int, t0: float) -> List
 
 
 def breakdown(world_path: str, seeds: int) -> Dict[str, List[float]]:
-    """The four lists of durations (s) over ``seeds`` missions on ``world_path``."""
+    """The seven lists of durations (s) over ``seeds`` missions on ``world_path``."""
     world = load_world(world_path)
     tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
     out: Dict[str, List[float]] = {"queue": [], "decision": [], "to_anchor": [], "chain_up": [],
                                    "slowest_decision": [], "slowest_handover": [], "slowest_drive": []}
     for seed in range(seeds):
-        # (robot, task) -> seconds in transition with a handover meeting ahead, and without
-        phases: Dict[Tuple[str, int], List[float]] = {}
+        # (robot, task) -> the steps it spent in transition: (time, with a meeting still ahead)
+        phases: Dict[Tuple[str, int], List[Tuple[float, bool]]] = {}
 
         def watch(engine) -> None:
             for name, agent in engine.agents.items():
                 role = getattr(agent, "role", None)
                 if role is None or agent.mode != "transition":
                     continue
-                spent = phases.setdefault((name, role.task_id), [0.0, 0.0])
-                spent[0 if agent.plan else 1] += engine.config.dt_s
+                handover = any(e.kind == "meet" for e in agent.plan)
+                phases.setdefault((name, role.task_id), []).append((engine.time_s, handover))
 
         res = run_mission(world, method="flykites", robots=8, seed=seed, tasks=tasks, time_limit_s=6000.0,
                           on_step=watch)
@@ -73,7 +73,9 @@ def breakdown(world_path: str, seeds: int) -> Dict[str, List[float]]:
                     arrivals[robot] = (anchor[0], role[0])
             if arrivals:
                 slowest = max(arrivals, key=lambda r: arrivals[r][0])
-                handover, drive = phases.get((slowest, task["id"]), [0.0, 0.0])
+                steps = [h for t, h in phases.get((slowest, task["id"]), []) if t >= arrivals[slowest][1]]
+                dt = res.engine.config.dt_s
+                handover, drive = dt * sum(steps), dt * (len(steps) - sum(steps))
                 out["slowest_decision"].append(arrivals[slowest][1] - last.time_s)
                 out["slowest_handover"].append(handover)
                 out["slowest_drive"].append(drive)

@@ -466,12 +466,13 @@ class FlyKitesRobot:
         """The operator was not where we last heard it is (it walked while
         no news of it reached us; not in the paper).  The first time at a
         place the robot waits there as before; the second time it looks for
-        the operator where the fleet was last heard of: the end of the newest
-        relay chain we know (the operator stands next to its last relay),
-        else the place of a task it may walk to, else where it stood when
-        it announced its target, else the place of any open task, else the
-        newest robot position, skipping
-        places already searched.
+        the operator where the fleet was last heard of: after a short walk
+        we heard of (at most two operator steps: an announcement whose echo
+        may have been lost) first where it stood when it announced it; then
+        the end of the newest relay chain we know (the operator stands next
+        to its last relay), else the place of a task it may walk to, else
+        where it stood, else the place of any open task, else the newest
+        robot position, skipping places already searched.
         The guess keeps the old stamp, so any real news of the operator
         replaces it."""
         far = self.config.link_range_m

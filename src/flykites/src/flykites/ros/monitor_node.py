@@ -57,7 +57,8 @@ class MissionMonitor:
         tasks: the mission's task specs; with them the monitor checks Def. 2
             from the true poses (:meth:`poses`) exactly as the embedded
             simulator does, and the mission is done only when every task is
-            accomplished or reported unservable.
+            accomplished or reported unservable (for a reason other than its
+            robot presumed lost: that task may reopen).
         link_model: the radio's :class:`flykites.comm.LinkModel` (needed with ``tasks``).
     """
 
