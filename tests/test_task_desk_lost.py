@@ -37,10 +37,9 @@ def test_a_silent_robot_is_lost_but_not_one_waiting_for_its_chain():
     assert "robot_2" not in lost  # it asked for help and waits at p_k: silence is expected
 
 
-def test_a_task_robot_already_silent_when_its_task_was_confirmed_is_lost():
-    """A live i_k explores until the confirmation reaches it, so its silence
-    before the confirmation is no wait at p_k (soak, cave_fingers 12: the
-    chain of a robot dead for 1900 s held two relays for 16 T_h)."""
+def task_of_a_silent_robot():
+    """Task 7 of robot_2 reaches the operator at 3 x 4 T_h; robot_2 was last
+    heard of at 0 s, the others just now.  Returns the operator and 4 T_h."""
     op = operator_at(0.0)
     for k, name in enumerate(ROBOTS):
         heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
@@ -49,6 +48,14 @@ def test_a_task_robot_already_silent_when_its_task_was_confirmed_is_lost():
     for name in ("robot_1", "robot_3", "robot_4"):
         heard(op, name, op.now, "", "")
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=5.0))
+    return op, horizon
+
+
+def test_a_task_robot_already_silent_when_its_task_was_confirmed_is_lost():
+    """A live i_k explores until the confirmation reaches it, so its silence
+    before the confirmation is no wait at p_k (soak, cave_fingers 12: the
+    chain of a robot dead for 1900 s held two relays for 16 T_h)."""
+    op, horizon = task_of_a_silent_robot()
     assert "robot_2" in op.desk.lost_robots()        # received, not yet confirmed, silent for 3 x 4 T_h
     assert op.desk.confirm_task(7, 30.0)
     assert "robot_2" in op.desk.lost_robots()        # and so it was when confirmed
@@ -353,17 +360,11 @@ def test_a_robot_just_inserted_is_not_taken_off_the_ring_by_its_older_state():
 
 
 def test_a_task_given_up_before_its_confirmation_reopens_for_the_operator_to_confirm():
-    """op-dm, cave_fingers seed 1: a task given up while only received came
-    back "confirmed" without a confirmation time, so the lost rule counted
-    from now and its robot, waiting at p_k, was presumed lost again."""
-    op = operator_at(0.0)
-    for k, name in enumerate(ROBOTS):
-        heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
-    horizon = 4.0 * op.config.return_latency_s
-    op.now = 3.0 * horizon
-    for name in ("robot_1", "robot_3", "robot_4"):
-        heard(op, name, op.now, "", "")
-    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=5.0))
+    """A task given up while only received used to come back "confirmed"
+    without a confirmation time: the operator's confirmation was skipped,
+    and the lost rule counted from now, so its robot, waiting at p_k, was
+    presumed lost again."""
+    op, horizon = task_of_a_silent_robot()
     op.desk._replan_broken()
     rec = op.desk.tasks[7]
     assert rec.status == "unservable" and rec.confirmed_s < 0.0     # given up while only received
