@@ -500,6 +500,15 @@ class FlyKitesRobot:
         # Where it stood when it told the fleet that target: it may never
         # have left (a walk for a chain that never came up ends there too).
         stood = [(self.operator_heard.stamp_s, self.operator_heard.point)]
+        # A short walk we heard of (an announcement, III-B3 (II)) may
+        # never have begun: its echo was lost, and the operator still
+        # stands where it told it.  Look there before crossing the map to
+        # the open tasks (soak, cave_fingers 12: every robot searched the
+        # three far task places first, and the operator, which never
+        # left, heard of nobody from 60 s to 2300 s).
+        short = distance(self.operator_heard.point, self.operator_heard.target) <= \
+            2.0 * self.config.operator_step_m
+        order = [stood] + newer[:2] + [asked] if short else newer[:2] + [stood, asked]
         for _ in range(2):
             # Where it stood before the newer robot positions: those are
             # plentiful, and an operator that never heard its walk echoed
@@ -510,15 +519,6 @@ class FlyKitesRobot:
             # the operator left on a direct transition just after our
             # return, and robots that searched only robot positions did not
             # find it for 300 s).
-            # A short walk we heard of (an announcement, III-B3 (II)) may
-            # never have begun: its echo was lost, and the operator still
-            # stands where it told it.  Look there before crossing the map to
-            # the open tasks (soak, cave_fingers 12: every robot searched the
-            # three far task places first, and the operator, which never
-            # left, heard of nobody from 60 s to 2300 s).
-            short = distance(self.operator_heard.point, self.operator_heard.target) <= \
-                2.0 * self.config.operator_step_m
-            order = [stood] + newer[:2] + [asked] if short else newer[:2] + [stood, asked]
             for group in order + newer[2:] + [seen, heard]:
                 for _, point in sorted(group, key=lambda sp: -sp[0]):
                     if fresh(tuple(point)):

@@ -281,9 +281,13 @@ class TaskDesk:
         st = self.op.states.get(name)
         return max(st.stamp_s if st is not None else 0.0, self.op.returns.get(name, 0.0))
 
+    def _asked(self, name: str) -> List[TaskRecord]:
+        """Robot ``name``'s own tasks the operator knows that wait for their chain."""
+        return [r for r in self.tasks.values() if r.robot == name and r.status in ("received", "confirmed")]
+
     def _asks(self, name: str) -> bool:
         """Robot ``name`` has a task of its own the operator knows that waits for its chain."""
-        return any(r.robot == name and r.status in ("received", "confirmed") for r in self.tasks.values())
+        return bool(self._asked(name))
 
     def lost_robots(self) -> List[str]:
         """Robots nobody has heard of for 4 T_h: presumed lost (dead or stuck
@@ -304,8 +308,8 @@ class TaskDesk:
             elif task is not None and task.roles:
                 # A new chain starts a new wait for its relays: count from its assignment.
                 heard = max([heard] + [ra.stamp_s for ra in task.roles.values()])
-            if task is None and self._asks(name):
-                asked = [r for r in self.tasks.values() if r.robot == name and r.status in ("received", "confirmed")]
+            asked = self._asked(name) if task is None else []
+            if asked:
                 if all(heard < (r.confirmed_s if r.confirmed_s >= 0.0 else op.now) - horizon for r in asked):
                     # Its newest news was past the lost limit already when
                     # its task was confirmed (or now, for a task not yet
@@ -472,8 +476,8 @@ class TaskDesk:
                     # Given up before the operator confirmed it: back to the
                     # operator's desk (T2 again).  Reopened as "confirmed",
                     # its confirmation was skipped and the lost rule counted
-                    # from now, so its robot, waiting at p_k, was presumed
-                    # lost again (op-dm, cave_fingers seed 1: 826 s later).
+                    # from now, so its robot, waiting at p_k, could be
+                    # presumed lost again and again.
                     rec.status = "received"
                     rec.confirm_due_s = self.op.now + self.op.config.operator_interaction_s
                 else:

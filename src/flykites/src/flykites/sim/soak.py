@@ -45,8 +45,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ..agents.interface import OPERATOR
-from ..errors import InputError
 from ..agents.task_desk import is_provisional
+from ..errors import InputError
 from .task_monitor import DEAD_TASK_ROBOT
 
 FAILURE_KINDS = ("deadlock", "raised", "lost_map_data", "unserved_task")
