@@ -377,3 +377,25 @@ def test_a_task_given_up_before_its_confirmation_reopens_for_the_operator_to_con
     assert rec.status in ("confirmed", "assigned") and rec.confirmed_s == op.now
     op.now += 2.0 * horizon                                         # it waits at p_k, silent
     assert "robot_2" not in op.desk.lost_robots()
+
+
+def test_a_task_given_up_on_late_news_reopens_on_later_late_news_but_not_on_stale_news():
+    """op-dm, cave_fingers seed 1: the news of task 2 reached the operator
+    400 s after its discovery, so robot_6 was presumed lost at once; news
+    stamped after that but carried in late (by others) shows it was alive
+    then, and reopens the task without waiting for robot_6 itself."""
+    op, horizon = task_of_a_silent_robot()
+    t_h = op.config.return_latency_s
+    op.desk._replan_broken()
+    rec = op.desk.tasks[7]
+    lost_s = op.now
+    assert rec.status == "unservable" and rec.robot_lost_s == lost_s
+    heard(op, "robot_2", lost_s - 3.5 * t_h, "", "")        # newer, but older than any lost limit allows
+    op.now += 5.0
+    op.desk._replan_broken()
+    assert rec.status == "unservable"                        # stale: a dead robot's news can be this old
+    heard(op, "robot_2", lost_s - 2.0 * t_h, "", "")        # carried in late, but alive within 3 T_h of the loss
+    op.now += 5.0
+    op.desk._replan_broken()
+    assert rec.status == "received"                          # reopened for the operator to confirm
+    assert "robot_2" not in op.desk.lost_robots()

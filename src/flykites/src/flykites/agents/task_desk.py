@@ -57,6 +57,12 @@ NOTICE_S = 5.0            # an end-of-task or re-plan notice is sent down the ch
 # the chain carries it here.  A relay that stood there this many T_h with no
 # news since of an i_k last heard of at p_k means i_k is gone (dead or stuck).
 TASK_ROBOT_ABSENT_T_H = 3.0
+# News of a task robot presumed lost, stamped less than the shortest lost
+# limit (TASK_ROBOT_ABSENT_T_H) before its task was given up, shows it was
+# not yet silent that long then: the loss was premature, and the task reopens
+# on news carried in late (the robot was out of everyone's reach, not gone).
+# A dead robot's news is older than that, whenever it arrives.
+LOST_NEWS_WINDOW_T_H = TASK_ROBOT_ABSENT_T_H
 # sep takes exploration as over when the operator's map did not grow for this
 # many T_h while this share of the fleet brought its data (see _exploration_over).
 SEP_QUIET_T_H = 5.0
@@ -281,6 +287,15 @@ class TaskDesk:
         st = self.op.states.get(name)
         return max(st.stamp_s if st is not None else 0.0, self.op.returns.get(name, 0.0))
 
+    def _heard_alive_after(self, name: str, lost_s: float) -> bool:
+        """Whether the operator's news of robot ``name``, presumed lost at
+        mission time ``lost_s`` [s], shows it alive later than the loss
+        allows (LOST_NEWS_WINDOW_T_H) and is not past the 4 T_h lost limit
+        now (else it would be lost again at once)."""
+        t_h = self.op.config.return_latency_s
+        heard = self._last_heard(name)
+        return heard > lost_s - LOST_NEWS_WINDOW_T_H * t_h and self.op.now - heard <= 4.0 * t_h
+
     def _asked(self, name: str) -> List[TaskRecord]:
         """Robot ``name``'s own tasks the operator knows that wait for their chain."""
         return [r for r in self.tasks.values() if r.robot == name and r.status in ("received", "confirmed")]
@@ -471,7 +486,7 @@ class TaskDesk:
         still needs help."""
         for rec in self._by_priority():
             if rec.status == "unservable" and rec.robot_lost_s is not None and \
-                    self._last_heard(rec.robot) > rec.robot_lost_s:
+                    self._heard_alive_after(rec.robot, rec.robot_lost_s):
                 if rec.confirmed_s < 0.0:
                     # Given up before the operator confirmed it: back to the
                     # operator's desk (T2 again).  Reopened as "confirmed",
