@@ -66,7 +66,8 @@ def test_compare_tables_failures_and_cache(tmp_path):
         assert len((good / "key.txt").read_text().strip()) == 64
 
     # table.md: one table for the world, a row per method in the given order, Table I columns.
-    md = (out / "table.md").read_text()
+    md_all = (out / "table.md").read_text()
+    md, paired_md = md_all.split("## Paired by seed")      # Table I first, then the paired tables
     assert "### room" in md
     header = next(line for line in md.splitlines() if line.startswith("| Method"))
     assert [c.strip() for c in header.strip("|").split("|")] == \
@@ -74,6 +75,12 @@ def test_compare_tables_failures_and_cache(tmp_path):
     body = [line for line in md.splitlines() if line.startswith("| ") and not line.startswith("| Method")]
     assert [line.split("|")[1].strip() for line in body] == ["full-comm", "no-such-method"]
     assert body[1].count("—") == len(COLUMNS) and body[1].rstrip(" |").endswith("0/2")
+
+    # The paired table compares each method with the first (no flykites here), seed by seed.
+    assert "### room: paired against full-comm" in paired_md
+    paired_body = [line for line in paired_md.splitlines() if line.startswith("| no-such-method")]
+    assert len(paired_body) == 1 and paired_body[0].count("—") == 5     # no run: no common seed
+    assert (out / "paired.csv").read_text().startswith("world,method,reference,")
 
     # table.csv: median/min/max columns that agree with the runs' metrics.
     rows = list(csv.reader((out / "table.csv").open()))

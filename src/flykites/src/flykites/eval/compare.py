@@ -10,6 +10,8 @@ their inputs, and writes into ``out``::
     runs/<world>/<method>/<seed>/error.txt      traceback of a failed run
     compare.json                                 what was compared (for ``flykites report``)
     table.md, table.csv                          one table per world, rows = methods
+                                                 (table.md ends with the paired tables)
+    paired.csv                                   each method against flykites, seed by seed (eval/paired.py)
     plots/<world>_coverage.png, plots/<world>_latency.png
     report.html
 
@@ -513,13 +515,18 @@ def csv_rows(world: str, rows: List[Dict[str, Any]]) -> List[List[str]]:
 def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
               methods: Sequence[str]) -> Dict[str, str]:
     """Write table.md, table.csv, the plots and report.html of a compare folder."""
+    from .paired import (PAIRED_NOTE, paired_csv_header, paired_csv_rows, paired_html_table, paired_markdown,
+                         paired_rows, reference_method)
     from .report import write_compare_report
     files: Dict[str, str] = {}
     md = ["# Comparison of methods", "",
           "Cells: median (min-max) over seeds; ∞ = not reached within the time limit "
           "(finish time: not all tasks done or operator map incomplete); — = no value.", ""]
     csv_lines = [csv_header()]
+    paired_lines = [paired_csv_header()]
     html_tables: Dict[str, Tuple[List[str], List[List[str]]]] = {}
+    html_paired: Dict[str, Tuple[List[str], List[List[str]]]] = {}
+    paired_md: List[str] = []
     for world in worlds:
         rows = table_rows(runs, world, methods)
         md.append(markdown_table(world, rows))
@@ -527,12 +534,24 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
         head = ["Method"] + [title for _, title, _, _ in COLUMNS] + ["Runs"]
         html_tables[world] = (head, [[r["method"]] + [format_cell(r["cells"][k], d) for k, _, _, d in COLUMNS]
                                      + [f"{r['ok']}/{r['total']}"] for r in rows])
+        pairs = paired_rows(runs, world, methods)
+        if pairs:
+            paired_md.append(paired_markdown(world, pairs))
+            paired_lines += paired_csv_rows(world, pairs)
+            html_paired[world] = paired_html_table(pairs)
+    paired_note = PAIRED_NOTE.format(ref=reference_method(methods)) if methods else ""
+    if paired_md:
+        md += ["## Paired by seed", "", paired_note, ""] + paired_md
     files["table.md"] = os.path.join(out, "table.md")
     with open(files["table.md"], "w", encoding="utf-8") as handle:
         handle.write("\n".join(md))
     files["table.csv"] = os.path.join(out, "table.csv")
     with open(files["table.csv"], "w", encoding="utf-8", newline="") as handle:
         csv.writer(handle).writerows(csv_lines)
+    if paired_md:
+        files["paired.csv"] = os.path.join(out, "paired.csv")
+        with open(files["paired.csv"], "w", encoding="utf-8", newline="") as handle:
+            csv.writer(handle).writerows(paired_lines)
     plot_dir = os.path.join(out, "plots")
     os.makedirs(plot_dir, exist_ok=True)
     for world in worlds:
@@ -546,7 +565,8 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
     failures = [{"world": r.world, "method": r.method, "seed": r.seed, "error": r.error or "",
                  "error_file": os.path.relpath(os.path.join(r.run_dir, "error.txt"), out)}
                 for r in runs if r.status == "failed"]
-    files["report.html"] = write_compare_report(out, html_tables, failures)
+    files["report.html"] = write_compare_report(out, html_tables, failures, paired=html_paired,
+                                                paired_note=paired_note)
     return files
 
 

@@ -218,12 +218,16 @@ def write_run_report(out_dir: str, result) -> str:
 # ----------------------------------------------------------------------------- compare
 
 def write_compare_report(out_dir: str, tables: Dict[str, Tuple[List[str], List[List[str]]]],
-                         failures: Sequence[Dict[str, Any]] = (), notes: Sequence[str] = ()) -> str:
+                         failures: Sequence[Dict[str, Any]] = (), notes: Sequence[str] = (),
+                         paired: Optional[Dict[str, Tuple[List[str], List[List[str]]]]] = None,
+                         paired_note: str = "") -> str:
     """Write ``report.html`` of a compare folder.
 
     Args:
         tables: world -> (header, rows) of its Table I.
         failures: dicts with world, method, seed, error, error_file (relative path).
+        paired: world -> (header, rows) of its seed-paired table (eval/paired.py).
+        paired_note: how to read the paired tables.
 
     Returns:
         The path of report.html; plots/<world>_coverage.png and _latency.png
@@ -235,6 +239,11 @@ def write_compare_report(out_dir: str, tables: Dict[str, Tuple[List[str], List[L
     for world, (head, rows) in tables.items():
         body.append(f"<h2>{_esc(world)}</h2>")
         body.append(html_table(head, rows))
+        if paired and world in paired:
+            body.append(f"<h3>{_esc(world)}: paired by seed</h3>")
+            if paired_note:
+                body.append(f'<p class="note">{_esc(paired_note)}</p>')
+            body.append(html_table(*paired[world]))
         for suffix, caption in (("coverage", "Operator coverage against time"),
                                 ("latency", "Latency per task and method")):
             path = os.path.join(out_dir, "plots", f"{world}_{suffix}.png")

@@ -1,0 +1,76 @@
+"""Tests of flykites.eval.paired: seed-by-seed comparison of methods."""
+
+import math
+
+import pytest
+from scipy import stats
+
+from flykites.eval.compare import RunOutcome
+from flykites.eval.paired import (PAIRED_METRICS, format_paired, paired, paired_markdown, paired_rows,
+                                  reference_method, sign_test_p)
+
+
+@pytest.mark.parametrize("wins,losses", [(5, 0), (3, 2), (0, 4), (10, 0), (8, 2), (7, 5), (1, 9), (0, 0)])
+def test_the_sign_test_is_the_exact_two_sided_binomial_test(wins, losses):
+    expected = 1.0 if wins + losses == 0 else stats.binomtest(wins, wins + losses, 0.5).pvalue
+    assert sign_test_p(wins, losses) == pytest.approx(expected, rel=1e-12)
+
+
+def test_five_seeds_can_never_reach_five_percent():
+    assert sign_test_p(5, 0) == pytest.approx(0.0625)
+    assert sign_test_p(10, 0) == pytest.approx(2.0 / 1024.0)
+
+
+def m(finish=None, op=None, avg=None, pct=100.0, tasks=(1,)):
+    return {"finish_time_s": finish, "operator_map_time_s": op, "avg_task_latency_s": avg,
+            "max_task_latency_s": avg, "task_completion_pct": pct, "tasks": list(tasks)}
+
+
+def test_lower_times_win_and_the_differences_are_per_seed():
+    method = {0: m(900.0), 1: m(1100.0), 2: m(1000.0), 3: m(800.0)}
+    ref = {0: m(1000.0), 1: m(1000.0), 2: m(1000.0), 4: m(1.0)}       # seed 3 and 4: one side only
+    r = paired(method, ref, "finish_time_s")
+    assert r.seeds == (0, 1, 2)
+    assert r.diffs == (-100.0, 100.0, 0.0)
+    assert (r.wins, r.losses, r.ties) == (1, 1, 1)
+    assert r.median_diff == 0.0 and r.p_sign == 1.0
+
+
+def test_higher_completion_wins():
+    r = paired({0: m(pct=100.0), 1: m(pct=80.0)}, {0: m(pct=60.0), 1: m(pct=80.0)}, "task_completion_pct",
+               higher_is_better=True)
+    assert (r.wins, r.losses, r.ties) == (1, 0, 1)
+
+
+def test_a_time_never_reached_loses_and_two_never_reached_tie():
+    method = {0: m(None), 1: m(None), 2: m(500.0)}
+    ref = {0: m(700.0), 1: m(None), 2: m(None)}
+    r = paired(method, ref, "finish_time_s")
+    assert r.diffs[0] == math.inf and r.diffs[1] == 0.0 and r.diffs[2] == -math.inf
+    assert (r.wins, r.losses, r.ties) == (1, 1, 1)
+    assert "+∞" in format_paired(r, 1) and "-∞" in format_paired(r, 1)
+
+
+def test_an_undone_task_makes_the_latency_infinite_and_no_tasks_leave_the_seed_out():
+    # op-sta on the cave: one task of five served, the nearest, with a short latency.
+    method = {0: m(None, avg=100.0, pct=20.0), 1: m(None, avg=None, pct=100.0, tasks=())}
+    ref = {0: m(2000.0, avg=400.0), 1: m(1500.0, avg=None, pct=100.0, tasks=())}
+    r = paired(method, ref, "avg_task_latency_s")
+    assert r.seeds == (0,) and r.diffs == (math.inf,) and r.losses == 1
+
+
+def test_rows_compare_every_method_with_flykites_on_its_own_world():
+    runs = [RunOutcome(w, meth, s, "ok", "", m(t + s)) for w, base in (("cave", 1000.0), ("emporium", 3000.0))
+            for meth, t in (("flykites", base), ("op-dm", base - 50.0), ("sep", base + 500.0)) for s in range(5)]
+    runs.append(RunOutcome("cave", "sep", 5, "failed", "", None, "boom"))
+    assert reference_method(["sep", "flykites"]) == "flykites" and reference_method(["sep", "op-dm"]) == "sep"
+    rows = paired_rows(runs, "cave", ["flykites", "op-dm", "sep"])
+    assert [r["method"] for r in rows] == ["op-dm", "sep"]
+    finish = {r["method"]: r["cells"]["finish_time_s"] for r in rows}
+    assert finish["op-dm"].diffs == (-50.0,) * 5 and finish["op-dm"].wins == 5
+    assert finish["sep"].diffs == (500.0,) * 5 and finish["sep"].losses == 5
+    assert finish["sep"].p_sign == pytest.approx(0.0625)
+    md = paired_markdown("cave", rows)
+    assert "### cave: paired against flykites" in md
+    assert "| op-dm | +0, 0-0, p=1 | -50.0, 5-0, p=0.0625 |" in md
+    assert len(md.splitlines()) == 4 + len(rows) and len(PAIRED_METRICS) == 5
