@@ -74,3 +74,39 @@ def test_rows_compare_every_method_with_flykites_on_its_own_world():
     assert "### cave: paired against flykites" in md
     assert "| op-dm | +0, 0-0, p=1 | -50.0, 5-0, p=0.0625 |" in md
     assert len(md.splitlines()) == 4 + len(rows) and len(PAIRED_METRICS) == 5
+
+
+def write_folder(folder, finish_by_seed, robots=8, method="flykites", world="cave"):
+    import json
+    for seed, finish in finish_by_seed.items():
+        run = folder / "runs" / world / method / str(seed)
+        run.mkdir(parents=True)
+        (run / "metrics.json").write_text(json.dumps(dict(m(finish), method=method, seed=seed)))
+    (folder / "compare.json").write_text(json.dumps({"worlds": [world], "methods": [method],
+                                                     "seeds": sorted(finish_by_seed), "robots": robots,
+                                                     "random_tasks": 0, "time_limit_s": None}))
+    return folder
+
+
+def test_two_compare_folders_pair_seed_by_seed_from_the_command_line(tmp_path, capsys):
+    from flykites.cli import main
+    base = write_folder(tmp_path / "a", {0: 1000.0, 1: 1200.0, 2: 900.0})
+    other = write_folder(tmp_path / "b", {0: 950.0, 1: 1100.0, 2: 950.0, 3: 10.0})
+    out = tmp_path / "paired.md"
+    assert main(["paired", str(base), str(other), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "### cave" in text and text in capsys.readouterr().out
+    row = next(line for line in text.splitlines() if line.startswith("| flykites"))
+    assert "-50.0 (-100.0..+50.0), 2-1, p=1" in row          # seeds 0-2 only: seed 3 has no partner
+
+
+def test_folders_that_do_not_pair_are_refused_with_the_reason(tmp_path):
+    from flykites.errors import InputError
+    from flykites.eval.paired import paired_folders
+    base = write_folder(tmp_path / "a", {0: 1000.0})
+    with pytest.raises(InputError, match="robots is 4 here but 8"):
+        paired_folders(str(base), str(write_folder(tmp_path / "b", {0: 900.0}, robots=4)))
+    with pytest.raises(InputError, match="no world x method with a common seed"):
+        paired_folders(str(base), str(write_folder(tmp_path / "c", {5: 900.0})))
+    with pytest.raises(InputError, match="not a compare folder"):
+        paired_folders(str(base), str(tmp_path))

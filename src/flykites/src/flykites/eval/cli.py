@@ -1,4 +1,4 @@
-"""Evaluation commands of ``flykites``: ``compare``, ``report`` and ``bench``.
+"""Evaluation commands of ``flykites``: ``compare``, ``report``, ``paired`` and ``bench``.
 
 Each command returns an exit code; bad input raises
 :class:`flykites.errors.InputError`, which the main command prints as one line
@@ -83,6 +83,17 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_paired(args) -> int:
+    from .paired import paired_folders
+    text = paired_folders(args.base, args.other)
+    print(text)
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .bench import bench
     report = bench(args.out, update_benchmarks=args.update_benchmarks, quick=args.quick,
@@ -94,7 +105,7 @@ def cmd_bench(args) -> int:
 
 
 def add_commands(subparsers) -> None:
-    """Register ``compare``, ``report`` and ``bench`` on the main command's subparsers."""
+    """Register ``compare``, ``report``, ``paired`` and ``bench`` on the main command's subparsers."""
     p = subparsers.add_parser("compare", help="run methods x worlds x seeds in parallel; Table I, plots, report")
     p.add_argument("--worlds", nargs="+", required=True, metavar="W", help="world files")
     p.add_argument("--methods", required=True, metavar="M1,M2", help="comma-separated method names")
@@ -113,6 +124,12 @@ def add_commands(subparsers) -> None:
     p = subparsers.add_parser("report", help="(re)build report.html of a run or compare folder")
     p.add_argument("dir", metavar="DIR")
     p.set_defaults(func=cmd_report)
+
+    p = subparsers.add_parser("paired", help="compare folder OTHER against BASE, seed by seed (two variants)")
+    p.add_argument("base", metavar="BASE", help="compare folder of the reference variant")
+    p.add_argument("other", metavar="OTHER", help="compare folder of the variant")
+    p.add_argument("--out", default=None, metavar="FILE", help="also write the markdown here")
+    p.set_defaults(func=cmd_paired)
 
     p = subparsers.add_parser("bench", help="timing of full missions and a scaling sweep")
     p.add_argument("--out", required=True, metavar="DIR")

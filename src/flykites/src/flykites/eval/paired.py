@@ -214,3 +214,60 @@ def paired_csv_rows(world: str, rows: List[Dict[str, Any]]) -> List[List[str]]:
             line += [str(r.wins), str(r.losses), str(r.ties), repr(round(r.p_sign, 4))]
         out.append(line)
     return out
+
+
+# The inputs two compare folders must share for their seeds to pair: the same
+# robots and tasks (the worlds are matched by name, the methods by name).
+_SHARED_INPUTS = ("robots", "random_tasks", "time_limit_s")
+
+
+def paired_folders(base: str, other: str) -> str:
+    """Markdown: every world x method that compare folders ``base`` and
+    ``other`` both hold, ``other`` against ``base`` seed by seed (two
+    variants of a method, for example ``--config`` A and B).
+
+    Raises:
+        InputError: a folder without runs, no world x method in common, or
+            folders run with other robots, task counts or time limits.
+    """
+    import json
+    import os
+
+    from ..errors import InputError
+    from .compare import load_runs
+
+    manifests = []
+    for folder in (base, other):
+        if not os.path.isdir(os.path.join(folder, "runs")):
+            raise InputError(folder, "not a compare folder (no runs/)")
+        path = os.path.join(folder, "compare.json")
+        try:
+            with open(path, "r", encoding="utf-8") as handle:
+                manifests.append(json.load(handle))
+        except (OSError, ValueError):
+            manifests.append({})
+    for key in _SHARED_INPUTS:
+        a, b = manifests[0].get(key), manifests[1].get(key)
+        if a is not None and b is not None and a != b:
+            raise InputError(other, f"{key} is {b!r} here but {a!r} in {base}: the seeds do not pair",
+                             field=key)
+    runs_a, worlds_a, methods_a = load_runs(base)
+    runs_b, worlds_b, methods_b = load_runs(other)
+    lines = [f"Paired by seed: {other} - {base}, median (min..max) over the seeds both ran; W-L = seeds on "
+             f"which {other} is better - worse; p = two-sided exact sign test.", ""]
+    found = False
+    for world in [w for w in worlds_a if w in worlds_b]:
+        head = ["Method"] + [title for _, title, _, _ in PAIRED_METRICS]
+        table = [f"### {world}", "", "| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
+        for method in [m for m in methods_a if m in methods_b]:
+            a, b = _by_seed(runs_a, world, method), _by_seed(runs_b, world, method)
+            if not (set(a) & set(b)):
+                continue
+            cells = [format_paired(paired(b, a, key, higher), dec) for key, _, dec, higher in PAIRED_METRICS]
+            table.append("| " + " | ".join([method] + cells) + " |")
+        if len(table) > 4:
+            lines += table + [""]
+            found = True
+    if not found:
+        raise InputError(other, f"no world x method with a common seed in {base}")
+    return "\n".join(lines)
