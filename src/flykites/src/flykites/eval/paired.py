@@ -164,7 +164,8 @@ def format_paired(result: PairedResult, decimals: int) -> str:
 PAIRED_NOTE = ("Paired by seed against {ref} (same world, seed and tasks): method - {ref}, median "
                "(min..max) over the seeds both ran; W-L = seeds on which the method is better - worse "
                "(lower times and latencies, higher completion); p = two-sided exact sign test over the "
-               "seeds that differ (never below 0.0625 with five seeds). ∞: one of the two never reached the time.")
+               "seeds that differ (with n such seeds never below 2^(1-n): 0.0625 for five, 0.002 for ten). "
+               "∞: one of the two never reached the time.")
 
 
 def paired_markdown(world: str, rows: List[Dict[str, Any]]) -> str:
