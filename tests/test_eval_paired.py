@@ -49,6 +49,8 @@ def test_a_time_never_reached_loses_and_two_never_reached_tie():
     assert r.diffs[0] == math.inf and r.diffs[1] == 0.0 and r.diffs[2] == -math.inf
     assert (r.wins, r.losses, r.ties) == (1, 1, 1)
     assert "+∞" in format_paired(r, 1) and "-∞" in format_paired(r, 1)
+    split = paired({0: m(None), 1: m(500.0)}, {0: m(700.0), 1: m(None)}, "finish_time_s")
+    assert format_paired(split, 1).startswith("±∞ (-∞..+∞), 1-1")       # no finite median to give
 
 
 def test_an_undone_task_makes_the_latency_infinite_and_no_tasks_leave_the_seed_out():

@@ -24,11 +24,15 @@ cave (one task of five, the nearest) would "beat" every method that served
 all five.  A run without tasks has no latency and leaves that seed out.
 """
 
+import json
 import math
+import os
 from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+
+from ..errors import InputError
 
 # (metrics key, title, decimals, higher is better)
 PAIRED_METRICS: Tuple[Tuple[str, str, int, bool], ...] = (
@@ -147,6 +151,8 @@ def paired_rows(runs: Sequence[Any], world: str, methods: Sequence[str]) -> List
 
 
 def _fmt(value: float, decimals: int) -> str:
+    if math.isnan(value):
+        return "±∞"                  # a median between a -inf and a +inf difference
     if math.isinf(value):
         return "+∞" if value > 0 else "-∞"
     return f"{value:+.{decimals}f}"
@@ -231,11 +237,7 @@ def paired_folders(base: str, other: str) -> str:
         InputError: a folder without runs, no world x method in common, or
             folders run with other robots, task counts or time limits.
     """
-    import json
-    import os
-
-    from ..errors import InputError
-    from .compare import load_runs
+    from .compare import load_runs      # lazy, as compare's own imports of the report
 
     manifests = []
     for folder in (base, other):
