@@ -21,7 +21,7 @@ def test_five_seeds_can_never_reach_five_percent():
     assert sign_test_p(10, 0) == pytest.approx(2.0 / 1024.0)
 
 
-def m(finish=None, op=None, avg=None, pct=100.0, tasks=(1,)):
+def m(finish=None, op=None, avg=None, pct=100.0, tasks=({"id": 1, "discovered_s": 10.0, "completed_s": 100.0},)):
     return {"finish_time_s": finish, "operator_map_time_s": op, "avg_task_latency_s": avg,
             "max_task_latency_s": avg, "task_completion_pct": pct, "tasks": list(tasks)}
 
@@ -78,15 +78,17 @@ def test_rows_compare_every_method_with_flykites_on_its_own_world():
     assert len(md.splitlines()) == 4 + len(rows) and len(PAIRED_METRICS) == 5
 
 
-def write_folder(folder, finish_by_seed, robots=8, method="flykites", world="cave"):
+def write_folder(folder, finish_by_seed, robots=8, method="flykites", world="cave", time_limit_s=None,
+                 manifest=True):
     import json
     for seed, finish in finish_by_seed.items():
         run = folder / "runs" / world / method / str(seed)
         run.mkdir(parents=True)
-        (run / "metrics.json").write_text(json.dumps(dict(m(finish), method=method, seed=seed)))
-    (folder / "compare.json").write_text(json.dumps({"worlds": [world], "methods": [method],
-                                                     "seeds": sorted(finish_by_seed), "robots": robots,
-                                                     "random_tasks": 0, "time_limit_s": None}))
+        (run / "metrics.json").write_text(json.dumps(dict(m(finish), method=method, seed=seed, robots=robots)))
+    if manifest:
+        (folder / "compare.json").write_text(json.dumps({"worlds": [world], "methods": [method],
+                                                         "seeds": sorted(finish_by_seed), "robots": robots,
+                                                         "random_tasks": 0, "time_limit_s": time_limit_s}))
     return folder
 
 
@@ -112,3 +114,39 @@ def test_folders_that_do_not_pair_are_refused_with_the_reason(tmp_path):
         paired_folders(str(base), str(write_folder(tmp_path / "c", {5: 900.0})))
     with pytest.raises(InputError, match="not a compare folder"):
         paired_folders(str(base), str(tmp_path))
+    # The config's time limit (None) against an explicit one.
+    with pytest.raises(InputError, match="time_limit_s is 1800.0 here but None"):
+        paired_folders(str(base), str(write_folder(tmp_path / "d", {0: 900.0}, time_limit_s=1800.0)))
+    # Without a manifest the runs' own metrics still tell the fleet size.
+    with pytest.raises(InputError, match=r"robots is \[16\] here but \[8\]"):
+        paired_folders(str(base), str(write_folder(tmp_path / "e", {0: 900.0}, robots=16, manifest=False)))
+    assert "| flykites |" in paired_folders(str(base), str(write_folder(tmp_path / "f", {0: 900.0},
+                                                                          manifest=False)))
+
+
+def test_undone_tasks_on_either_side_and_on_both():
+    method = {0: m(900.0, avg=300.0), 1: m(None, avg=100.0, pct=40.0)}
+    ref = {0: m(None, avg=200.0, pct=80.0), 1: m(None, avg=150.0, pct=60.0)}
+    r = paired(method, ref, "max_task_latency_s")
+    assert r.diffs == (-math.inf, 0.0) and (r.wins, r.losses, r.ties) == (1, 0, 1)
+
+
+def test_formatting_has_no_negative_zero_and_the_test_takes_many_seeds():
+    r = paired({0: m(1000.04)}, {0: m(1000.0)}, "finish_time_s")
+    assert format_paired(r, 1).startswith("+0.0, 0-1")
+    assert sign_test_p(600, 600) == 1.0 and sign_test_p(1200, 0) < 1e-300
+
+
+def test_summarize_writes_the_paired_numbers_into_table_csv_and_report(tmp_path):
+    import csv
+    from flykites.eval.compare import summarize
+    runs = [RunOutcome("cave", meth, s, "ok", str(tmp_path / meth / str(s)), m(t + 10.0 * s))
+            for meth, t in (("flykites", 1000.0), ("op-dm", 900.0)) for s in range(3)]
+    files = summarize(str(tmp_path), runs, ["cave"], ["flykites", "op-dm"])
+    md = (tmp_path / "table.md").read_text()
+    assert "| op-dm | +0, 0-0, p=1 | -100.0, 3-0, p=0.25 |" in md
+    rows = list(csv.DictReader(open(files["paired.csv"])))
+    assert rows[0]["method"] == "op-dm" and float(rows[0]["finish_time_s_diff_median"]) == -100.0
+    assert rows[0]["finish_time_s_wins"] == "3" and float(rows[0]["finish_time_s_p_sign"]) == 0.25
+    html = (tmp_path / "report.html").read_text()
+    assert "cave: paired by seed" in html and "-100.0, 3-0, p=0.25" in html

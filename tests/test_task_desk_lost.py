@@ -399,3 +399,34 @@ def test_a_task_given_up_on_late_news_reopens_on_later_late_news_but_not_on_stal
     op.desk._replan_broken()
     assert rec.status == "received"                          # reopened for the operator to confirm
     assert "robot_2" not in op.desk.lost_robots()
+
+
+def test_news_newer_than_the_give_up_reopens_a_confirmed_task_however_late_it_arrives():
+    """The window for late news adds to the old rule and takes nothing from
+    it: a confirmed task reopens on news stamped after its give-up even if
+    that news is older than 4 T_h when it arrives (a reopened confirmed task
+    is not lost again: its rule counts from the confirmation)."""
+    op, horizon = task_of_a_silent_robot()
+    t_h = op.config.return_latency_s
+    assert op.desk.confirm_task(7, 30.0)
+    op.desk._replan_broken()
+    rec = op.desk.tasks[7]
+    lost_s = rec.robot_lost_s
+    assert rec.status == "unservable" and lost_s is not None
+    op.now = lost_s + 6.0 * t_h
+    heard(op, "robot_2", lost_s + 10.0, "", "")        # stamped after the give-up, 5.8 T_h old now
+    op.desk._replan_broken()
+    assert rec.status == "confirmed" and "robot_2" not in op.desk.lost_robots()
+
+
+def test_late_news_older_than_the_lost_limit_now_does_not_reopen_a_task_just_to_lose_it_again():
+    op, horizon = task_of_a_silent_robot()
+    t_h = op.config.return_latency_s
+    op.desk._replan_broken()
+    rec = op.desk.tasks[7]
+    lost_s = rec.robot_lost_s
+    op.now = lost_s + 2.0 * t_h
+    heard(op, "robot_2", lost_s - 2.5 * t_h, "", "")    # within the window, but 4.5 T_h old now
+    op.desk._replan_broken()
+    assert rec.status == "unservable"
+    assert not any(e.kind == "task_reopened" for e in op.log.drain())

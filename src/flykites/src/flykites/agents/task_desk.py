@@ -60,8 +60,10 @@ TASK_ROBOT_ABSENT_T_H = 3.0
 # News of a task robot presumed lost, stamped less than the shortest lost
 # limit (TASK_ROBOT_ABSENT_T_H) before its task was given up, shows it was
 # not yet silent that long then: the loss was premature, and the task reopens
-# on news carried in late (the robot was out of everyone's reach, not gone).
-# A dead robot's news is older than that, whenever it arrives.
+# on such news even when others carry it in late (the robot was out of
+# everyone's reach).  News of a robot that died at least that long before
+# the give-up can never do so; one that died later was still alive then,
+# and its reopened task meets the lost limits again.
 LOST_NEWS_WINDOW_T_H = TASK_ROBOT_ABSENT_T_H
 # sep takes exploration as over when the operator's map did not grow for this
 # many T_h while this share of the fleet brought its data (see _exploration_over).
@@ -289,12 +291,13 @@ class TaskDesk:
 
     def _heard_alive_after(self, name: str, lost_s: float) -> bool:
         """Whether the operator's news of robot ``name``, presumed lost at
-        mission time ``lost_s`` [s], shows it alive later than the loss
-        allows (LOST_NEWS_WINDOW_T_H) and is not past the 4 T_h lost limit
-        now (else it would be lost again at once)."""
+        mission time ``lost_s`` [s], undoes the loss: news newer than the
+        loss, or news within LOST_NEWS_WINDOW_T_H before it that is not
+        past the 4 T_h lost limit now (older news would only lose the
+        robot again at once)."""
         t_h = self.op.config.return_latency_s
         heard = self._last_heard(name)
-        return heard > lost_s - LOST_NEWS_WINDOW_T_H * t_h and self.op.now - heard <= 4.0 * t_h
+        return heard > lost_s or (heard > lost_s - LOST_NEWS_WINDOW_T_H * t_h and self.op.now - heard <= 4.0 * t_h)
 
     def _asked(self, name: str) -> List[TaskRecord]:
         """Robot ``name``'s own tasks the operator knows that wait for their chain."""
@@ -482,8 +485,8 @@ class TaskDesk:
 
     def _reopen_heard(self) -> None:
         """A task given up because its robot was presumed lost is opened
-        again when that robot is heard of (it was only out of reach): it
-        still needs help."""
+        again when news shows that robot alive (:meth:`_heard_alive_after`:
+        it was only out of reach): it still needs help."""
         for rec in self._by_priority():
             if rec.status == "unservable" and rec.robot_lost_s is not None and \
                     self._heard_alive_after(rec.robot, rec.robot_lost_s):

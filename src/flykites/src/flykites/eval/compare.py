@@ -11,7 +11,8 @@ their inputs, and writes into ``out``::
     compare.json                                 what was compared (for ``flykites report``)
     table.md, table.csv                          one table per world, rows = methods
                                                  (table.md ends with the paired tables)
-    paired.csv                                   each method against flykites, seed by seed (eval/paired.py)
+    paired.csv                                   each method against flykites (else the first method),
+                                                 seed by seed (eval/paired.py)
     plots/<world>_coverage.png, plots/<world>_latency.png
     report.html
 

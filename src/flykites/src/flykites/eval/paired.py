@@ -67,7 +67,11 @@ class PairedResult:
 
     @property
     def median_diff(self) -> Optional[float]:
-        return float(np.median(self.diffs)) if self.diffs else None
+        """The median difference; nan when it falls between a -inf and a +inf one."""
+        if not self.diffs:
+            return None
+        with np.errstate(invalid="ignore"):
+            return float(np.median(self.diffs))
 
 
 def sign_test_p(wins: int, losses: int) -> float:
@@ -78,7 +82,7 @@ def sign_test_p(wins: int, losses: int) -> float:
     if n == 0:
         return 1.0
     k = min(wins, losses)
-    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0 ** n
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2 ** n    # exact integers: no overflow
     return min(1.0, 2.0 * tail)
 
 
@@ -155,6 +159,8 @@ def _fmt(value: float, decimals: int) -> str:
         return "±∞"                  # a median between a -inf and a +inf difference
     if math.isinf(value):
         return "+∞" if value > 0 else "-∞"
+    if round(value, decimals) == 0.0:
+        value = 0.0                  # no "-0.0"
     return f"{value:+.{decimals}f}"
 
 
@@ -171,7 +177,8 @@ PAIRED_NOTE = ("Paired by seed against {ref} (same world, seed and tasks): metho
                "(min..max) over the seeds both ran; W-L = seeds on which the method is better - worse "
                "(lower times and latencies, higher completion); p = two-sided exact sign test over the "
                "seeds that differ (with n such seeds never below 2^(1-n): 0.0625 for five, 0.002 for ten). "
-               "∞: one of the two never reached the time.")
+               "∞: one of the two never reached the time; a run that left a task undone has infinite "
+               "latency here; ±∞: the median falls between a -∞ and a +∞ difference.")
 
 
 def paired_markdown(world: str, rows: List[Dict[str, Any]]) -> str:
@@ -203,6 +210,8 @@ def paired_csv_header() -> List[str]:
 def _csv_num(value: Optional[float]) -> str:
     if value is None:
         return ""
+    if math.isnan(value):
+        return "nan"                 # the markdown's ±∞
     if math.isinf(value):
         return "inf" if value > 0 else "-inf"
     return repr(round(value, 3))
@@ -250,12 +259,17 @@ def paired_folders(base: str, other: str) -> str:
         except (OSError, ValueError):
             manifests.append({})
     for key in _SHARED_INPUTS:
-        a, b = manifests[0].get(key), manifests[1].get(key)
-        if a is not None and b is not None and a != b:
-            raise InputError(other, f"{key} is {b!r} here but {a!r} in {base}: the seeds do not pair",
-                             field=key)
+        # A key both manifests hold must agree (None too: the config's time limit).
+        if key in manifests[0] and key in manifests[1] and manifests[0][key] != manifests[1][key]:
+            raise InputError(other, f"{key} is {manifests[1][key]!r} here but {manifests[0][key]!r} in {base}: "
+                                    f"the seeds do not pair", field=key)
     runs_a, worlds_a, methods_a = load_runs(base)
     runs_b, worlds_b, methods_b = load_runs(other)
+    # Without a manifest, the runs' own metrics still tell the fleet size.
+    fleets = [{r.metrics.get("robots") for r in runs if r.metrics is not None} - {None} for runs in (runs_a, runs_b)]
+    if fleets[0] and fleets[1] and fleets[0] != fleets[1]:
+        raise InputError(other, f"robots is {sorted(fleets[1])} here but {sorted(fleets[0])} in {base}: "
+                                f"the seeds do not pair", field="robots")
     lines = [f"Paired by seed: {other} - {base}, median (min..max) over the seeds both ran; W-L = seeds on "
              f"which {other} is better - worse; p = two-sided exact sign test.", ""]
     found = False
