@@ -294,7 +294,9 @@ class TaskDesk:
         mission time ``lost_s`` [s], undoes the loss: news newer than the
         loss, or news within LOST_NEWS_WINDOW_T_H before it that is not
         past the 4 T_h lost limit now (older news would only lose the
-        robot again at once)."""
+        robot again at once).  A task reopened before its confirmation
+        whose news passes that limit during T2 is given up again: once per
+        piece of news, so it cannot flip back and forth."""
         t_h = self.op.config.return_latency_s
         heard = self._last_heard(name)
         return heard > lost_s or (heard > lost_s - LOST_NEWS_WINDOW_T_H * t_h and self.op.now - heard <= 4.0 * t_h)
