@@ -33,6 +33,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..errors import InputError
+from .compare import NOT_REACHED_IS_INF, load_runs
 
 # (metrics key, title, decimals, higher is better)
 PAIRED_METRICS: Tuple[Tuple[str, str, int, bool], ...] = (
@@ -42,7 +43,6 @@ PAIRED_METRICS: Tuple[Tuple[str, str, int, bool], ...] = (
     ("max_task_latency_s", "Max. task latency [s]", 1, False),
     ("operator_map_time_s", "Operator map time [s]", 1, False),
 )
-_NOT_REACHED_IS_INF = frozenset({"finish_time_s", "exploration_time_s", "operator_map_time_s"})
 _LATENCIES = frozenset({"avg_task_latency_s", "max_task_latency_s"})
 
 
@@ -91,7 +91,7 @@ def _value(metrics: Dict[str, Any], key: str) -> Optional[float]:
     if key in _LATENCIES and metrics.get("tasks") and float(metrics.get("task_completion_pct") or 0.0) < 100.0:
         return math.inf                      # an undone task's latency is infinite
     if v is None:
-        return math.inf if key in _NOT_REACHED_IS_INF else None
+        return math.inf if key in NOT_REACHED_IS_INF else None
     return float(v)
 
 
@@ -181,22 +181,24 @@ PAIRED_NOTE = ("Paired by seed against {ref} (same world, seed and tasks): metho
                "latency here; ±∞: the median falls between a -∞ and a +∞ difference.")
 
 
-def paired_markdown(world: str, rows: List[Dict[str, Any]]) -> str:
-    if not rows:
-        return ""
-    head = ["Method"] + [title for _, title, _, _ in PAIRED_METRICS]
-    lines = [f"### {world}: paired against {rows[0]['reference']}", "", "| " + " | ".join(head) + " |",
-             "|" + "|".join(["---"] * len(head)) + "|"]
-    for row in rows:
-        cells = [format_paired(row["cells"][key], dec) for key, _, dec, _ in PAIRED_METRICS]
-        lines.append("| " + " | ".join([row["method"]] + cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
 def paired_html_table(rows: List[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:
+    """(header, cell rows) of :func:`paired_rows`-style rows ({"method", "cells"})."""
     head = ["Method"] + [title for _, title, _, _ in PAIRED_METRICS]
     return head, [[row["method"]] + [format_paired(row["cells"][key], dec) for key, _, dec, _ in PAIRED_METRICS]
                   for row in rows]
+
+
+def _markdown(heading: str, rows: List[Dict[str, Any]]) -> str:
+    head, cells = paired_html_table(rows)
+    lines = [heading, "", "| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in cells]
+    return "\n".join(lines) + "\n"
+
+
+def paired_markdown(world: str, rows: List[Dict[str, Any]]) -> str:
+    if not rows:
+        return ""
+    return _markdown(f"### {world}: paired against {rows[0]['reference']}", rows)
 
 
 def paired_csv_header() -> List[str]:
@@ -246,8 +248,6 @@ def paired_folders(base: str, other: str) -> str:
         InputError: a folder without runs, no world x method in common, or
             folders run with other robots, task counts or time limits.
     """
-    from .compare import load_runs      # lazy, as compare's own imports of the report
-
     manifests = []
     for folder in (base, other):
         if not os.path.isdir(os.path.join(folder, "runs")):
@@ -274,16 +274,14 @@ def paired_folders(base: str, other: str) -> str:
              f"which {other} is better - worse; p = two-sided exact sign test.", ""]
     found = False
     for world in [w for w in worlds_a if w in worlds_b]:
-        head = ["Method"] + [title for _, title, _, _ in PAIRED_METRICS]
-        table = [f"### {world}", "", "| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
+        rows = []
         for method in [m for m in methods_a if m in methods_b]:
             a, b = _by_seed(runs_a, world, method), _by_seed(runs_b, world, method)
-            if not (set(a) & set(b)):
-                continue
-            cells = [format_paired(paired(b, a, key, higher), dec) for key, _, dec, higher in PAIRED_METRICS]
-            table.append("| " + " | ".join([method] + cells) + " |")
-        if len(table) > 4:
-            lines += table + [""]
+            if set(a) & set(b):
+                rows.append({"method": method,
+                             "cells": {key: paired(b, a, key, higher) for key, _, _, higher in PAIRED_METRICS}})
+        if rows:
+            lines.append(_markdown(f"### {world}", rows))
             found = True
     if not found:
         raise InputError(other, f"no world x method with a common seed in {base}")
