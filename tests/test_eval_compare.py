@@ -82,6 +82,13 @@ def test_compare_tables_failures_and_cache(tmp_path):
     assert len(paired_body) == 1 and paired_body[0].count("—") == 5     # no run: no common seed
     assert (out / "paired.csv").read_text().startswith("world,method,reference,")
 
+    # Where the latency goes: the tasks of both seeds pooled per method (full-comm serves none).
+    assert "## Where the task latency goes" in paired_md and "### room: where the task latency goes" in paired_md
+    stages = list(csv.reader((out / "stages.csv").open()))
+    assert stages[0][:4] == ["world", "method", "tasks", "served"]
+    assert [r[:4] for r in stages[1:]] == [["room", "full-comm", "4", "0"]]
+    assert "where the task latency goes" in (out / "report.html").read_text()
+
     # table.csv: median/min/max columns that agree with the runs' metrics.
     rows = list(csv.reader((out / "table.csv").open()))
     assert rows[0] == csv_header()

@@ -10,9 +10,11 @@ their inputs, and writes into ``out``::
     runs/<world>/<method>/<seed>/error.txt      traceback of a failed run
     compare.json                                 what was compared (for ``flykites report``)
     table.md, table.csv                          one table per world, rows = methods
-                                                 (table.md ends with the paired tables)
+                                                 (then the paired tables and the stage tables)
     paired.csv                                   each method against flykites (else the first method),
                                                  seed by seed (eval/paired.py)
+    stages.csv                                   where each method's task latency goes: mean
+                                                 T1-T5 over the served tasks (eval/stages.py)
     plots/<world>_coverage.png, plots/<world>_latency.png
     report.html
 
@@ -519,6 +521,8 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
     from .paired import (PAIRED_NOTE, paired_csv_header, paired_csv_rows, paired_html_table, paired_markdown,
                          paired_rows, reference_method)
     from .report import write_compare_report
+    from .stages import NOTE as STAGES_NOTE, HEADER as STAGES_HEADER, stage_rows, stages_csv_header, \
+        stages_csv_rows, stages_markdown, table_cells
     files: Dict[str, str] = {}
     md = ["# Comparison of methods", "",
           "Cells: median (min-max) over seeds; ∞ = not reached within the time limit "
@@ -528,6 +532,9 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
     html_tables: Dict[str, Tuple[List[str], List[List[str]]]] = {}
     html_paired: Dict[str, Tuple[List[str], List[List[str]]]] = {}
     paired_md: List[str] = []
+    stages_md: List[str] = []
+    stages_lines = [stages_csv_header()]
+    html_stages: Dict[str, Tuple[List[str], List[List[str]]]] = {}
     for world in worlds:
         rows = table_rows(runs, world, methods)
         md.append(markdown_table(world, rows))
@@ -540,9 +547,16 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
             paired_md.append(paired_markdown(world, pairs))
             paired_lines += paired_csv_rows(world, pairs)
             html_paired[world] = paired_html_table(pairs)
+        stages = stage_rows(runs, world, methods)
+        if stages:
+            stages_md.append(stages_markdown(world, stages))
+            stages_lines += stages_csv_rows(world, stages)
+            html_stages[world] = (list(STAGES_HEADER), [table_cells(r) for r in stages])
     paired_note = PAIRED_NOTE.format(ref=reference_method(methods)) if methods else ""
     if paired_md:
         md += ["## Paired by seed", "", paired_note, ""] + paired_md
+    if stages_md:
+        md += ["## Where the task latency goes", "", STAGES_NOTE, ""] + stages_md
     files["table.md"] = os.path.join(out, "table.md")
     with open(files["table.md"], "w", encoding="utf-8") as handle:
         handle.write("\n".join(md))
@@ -553,6 +567,10 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
         files["paired.csv"] = os.path.join(out, "paired.csv")
         with open(files["paired.csv"], "w", encoding="utf-8", newline="") as handle:
             csv.writer(handle).writerows(paired_lines)
+    if stages_md:
+        files["stages.csv"] = os.path.join(out, "stages.csv")
+        with open(files["stages.csv"], "w", encoding="utf-8", newline="") as handle:
+            csv.writer(handle).writerows(stages_lines)
     plot_dir = os.path.join(out, "plots")
     os.makedirs(plot_dir, exist_ok=True)
     for world in worlds:
@@ -567,7 +585,8 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
                  "error_file": os.path.relpath(os.path.join(r.run_dir, "error.txt"), out)}
                 for r in runs if r.status == "failed"]
     files["report.html"] = write_compare_report(out, html_tables, failures, paired=html_paired,
-                                                paired_note=paired_note)
+                                                paired_note=paired_note, stages=html_stages,
+                                                stages_note=STAGES_NOTE if html_stages else "")
     return files
 
 

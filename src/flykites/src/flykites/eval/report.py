@@ -220,7 +220,9 @@ def write_run_report(out_dir: str, result) -> str:
 def write_compare_report(out_dir: str, tables: Dict[str, Tuple[List[str], List[List[str]]]],
                          failures: Sequence[Dict[str, Any]] = (), notes: Sequence[str] = (),
                          paired: Optional[Dict[str, Tuple[List[str], List[List[str]]]]] = None,
-                         paired_note: str = "") -> str:
+                         paired_note: str = "",
+                         stages: Optional[Dict[str, Tuple[List[str], List[List[str]]]]] = None,
+                         stages_note: str = "") -> str:
     """Write ``report.html`` of a compare folder.
 
     Args:
@@ -228,6 +230,8 @@ def write_compare_report(out_dir: str, tables: Dict[str, Tuple[List[str], List[L
         failures: dicts with world, method, seed, error, error_file (relative path).
         paired: world -> (header, rows) of its seed-paired table (eval/paired.py).
         paired_note: how to read the paired tables.
+        stages: world -> (header, rows) of its stage means (eval/stages.py).
+        stages_note: how to read the stage tables.
 
     Returns:
         The path of report.html; plots/<world>_coverage.png and _latency.png
@@ -244,6 +248,11 @@ def write_compare_report(out_dir: str, tables: Dict[str, Tuple[List[str], List[L
             if paired_note:
                 body.append(f'<p class="note">{_esc(paired_note)}</p>')
             body.append(html_table(*paired[world]))
+        if stages and world in stages:
+            body.append(f"<h3>{_esc(world)}: where the task latency goes</h3>")
+            if stages_note:
+                body.append(f'<p class="note">{_esc(stages_note)}</p>')
+            body.append(html_table(*stages[world]))
         for suffix, caption in (("coverage", "Operator coverage against time"),
                                 ("latency", "Latency per task and method")):
             path = os.path.join(out_dir, "plots", f"{world}_{suffix}.png")
