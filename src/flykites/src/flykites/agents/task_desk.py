@@ -820,8 +820,53 @@ class TaskDesk:
         roles = self._assign_roles(rec, candidates, topo.anchors)
         if roles is None:
             return False
+        walk = self._walk_if_sooner(rec, messenger, roles, candidates, topo, op_target, standing, unfree)
+        if walk is not None:
+            op_target, topo = walk
+            roles = {}
         self._commit(rec, roles, topo, op_target)
         return True
+
+    def _walk_if_sooner(self, rec: TaskRecord, messenger: str, roles: Dict[str, RelayAssignment],
+                        candidates: Sequence[str], topo: RelayTopology, op_target: Optional[Point],
+                        standing: bool, unfree: Set[str]) -> Optional[Tuple[Point, RelayTopology]]:
+        """Not in the paper, off by default (config ``walk_when_sooner``): the
+        operator walks to the task robot itself, as op-dm does, when it would
+        link it sooner than the planned chain stands; no relay leaves
+        exploration.  The extreme case of III-B3 (I), a walk along the
+        topology to its last anchor.  The chain's time is estimated as the
+        decision travels in stage I of III-C1: each relay learns it at its
+        next meeting with its predecessor once that one has it (else a T_h
+        later), then drives to its anchor; the operator walks at its own
+        speed.  Returns (walk target, topology with the operator there), or
+        None to keep the chain."""
+        op = self.op
+        if not op.config.walk_when_sooner or not roles or not self.options.chains or \
+                not self.options.operator_moves or standing:
+            return None
+        if messenger not in self.ring and any(r not in unfree for r in self.ring):
+            return None         # only a ring messenger carries the walk to the others (see _assign)
+        nav = op.knowledge.nav(op.now)
+        here = nav.field(op.here)
+        if here is None:
+            return None
+        m0 = operator_advance(topo, 0)
+        target = topo.anchor(m0)
+        walk_s = here.distance_to(target) / op.config.operator_speed_mps
+        learn = op.now
+        chain_s = op.now + (here.distance_to(op_target) / op.config.operator_speed_mps
+                            if op_target is not None else 0.0)
+        for name in [c for c in candidates if c in roles]:
+            t, p = self._ready(name)
+            learn = t if t >= learn else learn + op.config.return_latency_s
+            anchor_field = nav.field(roles[name].anchor)
+            drive_m = anchor_field.distance_to(p) if anchor_field is not None else math.inf
+            chain_s = max(chain_s, learn + drive_m / op.config.robot_speed_mps)
+        if not math.isfinite(walk_s) or op.now + walk_s >= chain_s:
+            return None
+        op.log.add(op.now, "walk_instead_of_chain", task_id=rec.task_id, walk_s=walk_s,
+                   chain_s=chain_s - op.now)
+        return target, topology_with_operator_at(topo, m0)
 
     def _topology(self, rec: TaskRecord, fresh_map: bool, margin: Optional[float] = None,
                   origin: Optional[Point] = None) -> Optional[RelayTopology]:
