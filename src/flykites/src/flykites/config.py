@@ -66,9 +66,9 @@ class Config:
     max_relay_fraction: float = 0.5      # III-B3 (I): the operator walks along the chain when a task
                                          # would take more than this share of the free robots, so
                                          # more robots keep exploring (the paper moves it when L_k > N-1)
-    walk_when_sooner: bool = True        # the operator walks to a task robot itself (no chain) when that
+    walk_when_sooner: bool = False       # the operator walks to a task robot itself (no chain) when that
                                          # links it sooner than the chain would stand (not in the paper;
-                                         # see README)
+                                         # off by default; see README)
     operator_step_m: float = 12.0        # III-B3 (II): how far the operator walks toward the fleet per update
     task_visibility_m: float = 10.0      # a task is discovered when seen within sensor range
 

@@ -830,7 +830,7 @@ class TaskDesk:
     def _walk_if_sooner(self, rec: TaskRecord, messenger: str, roles: Dict[str, RelayAssignment],
                         candidates: Sequence[str], topo: RelayTopology, op_target: Optional[Point],
                         standing: bool, unfree: Set[str]) -> Optional[Tuple[Point, RelayTopology]]:
-        """Not in the paper, on by default (config ``walk_when_sooner``): the
+        """Not in the paper, off by default (config ``walk_when_sooner``): the
         operator walks to the task robot itself, as op-dm does, when it would
         link it sooner than the planned chain stands; no relay leaves
         exploration.  The extreme case of III-B3 (I), a walk along the
