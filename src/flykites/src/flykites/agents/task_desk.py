@@ -804,8 +804,7 @@ class TaskDesk:
             topo = topology_with_operator_at(topo, m)
         if op_target is not None and standing:
             return False          # walking away would break the chains already standing
-        if op_target is not None and self.options.chains and messenger not in self.ring and \
-                any(r not in unfree for r in self.ring):
+        if op_target is not None and self.options.chains and not self._messenger_tells_ring(messenger, unfree):
             # Only a messenger on the ring (its next meetings are with ring
             # neighbours) carries the decision and the operator's new place
             # to the others; a robot waiting here to rejoin would leave the
@@ -827,6 +826,11 @@ class TaskDesk:
         self._commit(rec, roles, topo, op_target)
         return True
 
+    def _messenger_tells_ring(self, messenger: str, unfree: Set[str]) -> bool:
+        """Whether ``messenger`` can carry a walk of the operator to the
+        fleet: it is on the ring, or no ring robot is free to come."""
+        return messenger in self.ring or not any(r not in unfree for r in self.ring)
+
     def _walk_if_sooner(self, rec: TaskRecord, messenger: str, roles: Dict[str, RelayAssignment],
                         candidates: Sequence[str], topo: RelayTopology, op_target: Optional[Point],
                         standing: bool, unfree: Set[str]) -> Optional[Tuple[Point, RelayTopology]]:
@@ -844,7 +848,7 @@ class TaskDesk:
         if not op.config.walk_when_sooner or not roles or not self.options.chains or \
                 not self.options.operator_moves or standing:
             return None
-        if messenger not in self.ring and any(r not in unfree for r in self.ring):
+        if not self._messenger_tells_ring(messenger, unfree):
             return None         # only a ring messenger carries the walk to the others (see _assign)
         nav = op.knowledge.nav(op.now)
         here = nav.field(op.here)

@@ -291,6 +291,11 @@ def _write_json(path: str, data: Any) -> None:
     os.replace(tmp, path)
 
 
+def _write_csv(path: str, rows: Sequence[Sequence[str]]) -> None:
+    with open(path, "w", encoding="utf-8", newline="") as handle:
+        csv.writer(handle).writerows(rows)
+
+
 def _read_json(path: str) -> Optional[Any]:
     try:
         with open(path, "r", encoding="utf-8") as handle:
@@ -481,14 +486,22 @@ def table_rows(runs: Sequence[RunOutcome], world: str, methods: Sequence[str]) -
     return rows
 
 
+def pipe_table(heading: str, head: Sequence[str], rows: Sequence[Sequence[str]],
+               numbers_right: bool = False) -> str:
+    """A markdown section: ``heading``, a blank line and a pipe table of
+    ``head`` and ``rows`` (cells as strings); with ``numbers_right`` every
+    column but the first is right-aligned."""
+    rule = ["---"] + (["---:"] if numbers_right else ["---"]) * (len(head) - 1)
+    lines = [heading, "", "| " + " | ".join(head) + " |", "|" + "|".join(rule) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
 def markdown_table(world: str, rows: List[Dict[str, Any]]) -> str:
     head = ["Method"] + [title for _, title, _, _ in COLUMNS] + ["Runs"]
-    lines = [f"### {world}", "", "| " + " | ".join(head) + " |",
-             "|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|"]
-    for row in rows:
-        cells = [format_cell(row["cells"][key], dec) for key, _, _, dec in COLUMNS]
-        lines.append("| " + " | ".join([row["method"]] + cells + [f"{row['ok']}/{row['total']}"]) + " |")
-    return "\n".join(lines) + "\n"
+    cells = [[row["method"]] + [format_cell(row["cells"][key], dec) for key, _, _, dec in COLUMNS]
+             + [f"{row['ok']}/{row['total']}"] for row in rows]
+    return pipe_table(f"### {world}", head, cells, numbers_right=True)
 
 
 def csv_header() -> List[str]:
@@ -561,16 +574,13 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
     with open(files["table.md"], "w", encoding="utf-8") as handle:
         handle.write("\n".join(md))
     files["table.csv"] = os.path.join(out, "table.csv")
-    with open(files["table.csv"], "w", encoding="utf-8", newline="") as handle:
-        csv.writer(handle).writerows(csv_lines)
+    _write_csv(files["table.csv"], csv_lines)
     if paired_md:
         files["paired.csv"] = os.path.join(out, "paired.csv")
-        with open(files["paired.csv"], "w", encoding="utf-8", newline="") as handle:
-            csv.writer(handle).writerows(paired_lines)
+        _write_csv(files["paired.csv"], paired_lines)
     if stages_md:
         files["stages.csv"] = os.path.join(out, "stages.csv")
-        with open(files["stages.csv"], "w", encoding="utf-8", newline="") as handle:
-            csv.writer(handle).writerows(stages_lines)
+        _write_csv(files["stages.csv"], stages_lines)
     plot_dir = os.path.join(out, "plots")
     os.makedirs(plot_dir, exist_ok=True)
     for world in worlds:

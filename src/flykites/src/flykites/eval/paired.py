@@ -33,7 +33,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..errors import InputError
-from .compare import NOT_REACHED_IS_INF, load_runs
+from .compare import NOT_REACHED_IS_INF, load_runs, pipe_table
 
 # (metrics key, title, decimals, higher is better)
 PAIRED_METRICS: Tuple[Tuple[str, str, int, bool], ...] = (
@@ -189,10 +189,7 @@ def paired_html_table(rows: List[Dict[str, Any]]) -> Tuple[List[str], List[List[
 
 
 def _markdown(heading: str, rows: List[Dict[str, Any]]) -> str:
-    head, cells = paired_html_table(rows)
-    lines = [heading, "", "| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
-    lines += ["| " + " | ".join(row) + " |" for row in cells]
-    return "\n".join(lines) + "\n"
+    return pipe_table(heading, *paired_html_table(rows))
 
 
 def paired_markdown(world: str, rows: List[Dict[str, Any]]) -> str:

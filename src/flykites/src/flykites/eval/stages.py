@@ -22,6 +22,8 @@ that differs says why.  Medians would not add up.
 import statistics
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
+from .compare import pipe_table
+
 STAGES: Tuple[str, ...] = ("T1", "T2", "T3", "T4")
 HEADER: Tuple[str, ...] = ("Method", "Tasks served", "T1 [s]", "T2 [s]", "T3 [s]", "T4 [s]",
                            "Latency = T1+T2+T3+T4 [s]", "T5 [s]", "Relays")
@@ -83,10 +85,7 @@ def table_cells(row: Dict[str, Any]) -> List[str]:
 
 
 def stages_markdown(world: str, rows: List[Dict[str, Any]]) -> str:
-    lines = [f"### {world}: where the task latency goes", "",
-             "| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
-    lines += ["| " + " | ".join(table_cells(r)) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+    return pipe_table(f"### {world}: where the task latency goes", HEADER, [table_cells(r) for r in rows])
 
 
 def stages_csv_header() -> List[str]:
