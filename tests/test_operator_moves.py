@@ -165,3 +165,26 @@ def test_an_operator_that_stopped_short_of_its_target_stands_where_it_stopped():
                           nav=NavStatus.FAILED, neighbours=frozenset())
     op.step(obs)
     assert op.driver.goal is None and op.target == (4.0, 1.0) and op.state.target == (4.0, 1.0)
+
+
+def test_a_walk_to_a_place_off_the_graph_goes_to_the_nearest_reachable_place():
+    """A chain's place planned on the map may lie just off the operator's
+    navigation graph (in a soak run, 1 m away in a wall's clearance); the
+    operator holds the nearest place it can reach, not where it stood."""
+    op = operator_in_corridor(known_m=30.0)
+    wall = (10.0, 0.05)                 # inside the corridor's south wall
+    assert op.driver.go(op.here, wall, op.now) is None
+    op.set_target(wall)
+    actions = op._walk()
+    assert len(actions) == 1
+    held = actions[0].goal
+    assert 0.1 < np.hypot(held[0] - wall[0], held[1] - wall[1]) <= 2.0
+    assert op.target == held and op.state.target == held and op.is_walking()
+    assert any(e.kind == "operator_place_moved" for e in op.log.drain())
+
+
+def test_a_walk_with_no_reachable_place_near_it_stands():
+    op = operator_in_corridor(known_m=30.0)
+    op.set_target((38.0, 1.0))          # unknown part of the corridor, 8 m beyond the map
+    assert op._walk() == []
+    assert op.target == op.here and not op.is_walking()

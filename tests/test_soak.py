@@ -135,6 +135,24 @@ def test_soak_command(rooms_file, tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
+def test_a_soak_runs_with_a_parameter_file(rooms_file, tmp_path):
+    """``--config``: every run uses the file's parameters (here robots at a
+    sixth of their speed map less in the same minute); a bad file stops the
+    soak before any run, naming the file and line."""
+    slow = tmp_path / "slow.yaml"
+    slow.write_text("flykites:\n  robot_speed_mps: 0.1\n")
+    spec = RunSpec(world=rooms_file, seed=0, robots=2, time_limit_s=60.0)
+    fast_run = run_one(spec)
+    slow_run = run_one(RunSpec(world=rooms_file, seed=0, robots=2, time_limit_s=60.0, config_path=str(slow)))
+    assert "raised" not in fast_run.failures + slow_run.failures, (fast_run.details, slow_run.details)
+    assert slow_run.operator_coverage < fast_run.operator_coverage
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("flykites:\n  robot_speed_mps: fast\n")
+    with pytest.raises(InputError, match="bad.yaml:2: robot_speed_mps"):
+        soak(1, [rooms_file], config_path=str(bad), out=str(tmp_path / "never"), workers=0)
+    assert not (tmp_path / "never").exists()
+
+
 def test_a_task_given_up_for_a_living_robot_is_unserved_but_not_that_of_a_dead_one():
     from flykites.sim.soak import RunResult, judge
     grid = np.zeros((10, 10), dtype=np.int8)

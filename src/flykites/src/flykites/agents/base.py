@@ -201,6 +201,24 @@ class Driver:
         self.goal, self.path = goal, tuple(tuple(p) for p in path)
         return NavigateTo(goal, self.path)
 
+    def nearest_reachable(self, here: Point, target: Point, now_s: float,
+                          within_m: Optional[float] = 2.0) -> Optional[Point]:
+        """The node of our navigation graph nearest to ``target`` (metres)
+        among those within ``within_m`` of it (None: at any distance) that
+        we can reach from ``here``; None if none."""
+        nav = self.knowledge.nav(now_s)
+        field = nav.field(here)
+        if field is None or nav.n_nodes == 0:
+            return None
+        if within_m is None:
+            near = [int(i) for i in np.flatnonzero(np.isfinite(field.distances))]
+        else:
+            near = [i for i in nav.tree.query_ball_point(target, within_m) if math.isfinite(field.distances[i])]
+        if not near:
+            return None
+        best = min(near, key=lambda i: distance(tuple(nav.node_points[i]), target))
+        return (float(nav.node_points[best][0]), float(nav.node_points[best][1]))
+
 
 class EventLog:
     """Append-only log of :class:`AgentEvent` drained by the transport."""

@@ -304,9 +304,21 @@ class FlyKitesOperator:
         self.log.add(self.now, "operator_move", target=target)
         action = self.driver.go(self.here, target, self.now)
         if action is None:
-            self.target = self.here
-            self.state = OperatorState(self.here, self.here, self.now)
-            return []
+            # A place planned on the map (a chain's, or a re-planned one) may
+            # lie just off our navigation graph: hold the nearest place we
+            # can reach, as a relay does (FlyKitesRobot._relay_move).  Else,
+            # on soak run cave_fingers 10, the operator stayed 4.5 m from a
+            # task robot, a link that came and went, under a chain re-planned
+            # for 3.5 m.  Not in the paper.
+            alt = self.driver.nearest_reachable(self.here, target, self.now)
+            action = self.driver.go(self.here, alt, self.now) if alt is not None else None
+            if action is None:
+                self.target = self.here
+                self.state = OperatorState(self.here, self.here, self.now)
+                return []
+            self.log.add(self.now, "operator_place_moved", planned=target, held=alt)
+            self.target = alt
+            self.state = OperatorState(self.here, alt, self.now)
         return [action]
 
 

@@ -839,21 +839,7 @@ class FlyKitesRobot:
             self.forward_until = self.now + 3.0
 
     def _nearest_reachable(self, target: Point, within_m: Optional[float] = 2.0) -> Optional[Point]:
-        """The node of our navigation graph nearest to ``target`` (metres)
-        among those within ``within_m`` of it (None: at any distance) that
-        we can reach; None if none."""
-        nav = self.knowledge.nav(self.now)
-        field = nav.field(self.here)
-        if field is None or nav.n_nodes == 0:
-            return None
-        if within_m is None:
-            near = [int(i) for i in np.flatnonzero(np.isfinite(field.distances))]
-        else:
-            near = [i for i in nav.tree.query_ball_point(target, within_m) if math.isfinite(field.distances[i])]
-        if not near:
-            return None
-        best = min(near, key=lambda i: distance(tuple(nav.node_points[i]), target))
-        return (float(nav.node_points[best][0]), float(nav.node_points[best][1]))
+        return self.driver.nearest_reachable(self.here, target, self.now, within_m)
 
     def _waited_out(self, since_s: float) -> bool:
         """More than RELAY_GIVE_UP_T_H x T_h have passed since ``since_s``."""

@@ -69,6 +69,7 @@ class RunSpec:
     grace_s: float = 300.0
     lost_tolerance_m2: float = 1.0
     random_tasks: int = 3              # tasks placed when the world has no task file
+    config_path: Optional[str] = None  # YAML parameter file (None: the defaults)
 
 
 @dataclass
@@ -236,6 +237,7 @@ def schedule_for(spec: RunSpec) -> Any:
 
 def run_one(spec: RunSpec) -> RunResult:
     """Run and judge one soak run; never raises (an exception is a ``raised`` failure)."""
+    from ..config import load_config
     from ..world.model import load_world
     from .faults import FaultInjector, check_schedule, combine_observers
     from .mission import run_mission
@@ -249,7 +251,7 @@ def run_one(spec: RunSpec) -> RunResult:
         check_schedule(schedule, spec.robots, world, [t.id for t in tasks])
         injector = FaultInjector(schedule)
         result = run_mission(world, method="flykites", robots=spec.robots, seed=spec.seed, tasks=tasks,
-                             time_limit_s=spec.time_limit_s, faults=injector,
+                             config=load_config(spec.config_path), time_limit_s=spec.time_limit_s, faults=injector,
                              on_step=combine_observers(injector, watch))
         out.injected = injector.event_dicts()
         judge(out, result, watch)
@@ -314,7 +316,7 @@ def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
 def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = "random",
          out: Optional[str] = None, workers: int = 2, time_limit_s: float = 6000.0,
          robots: int = 8, deadlock_s: float = 300.0, grace_s: float = 300.0,
-         random_tasks: int = 3, progress: bool = False) -> SoakReport:
+         random_tasks: int = 3, progress: bool = False, config_path: Optional[str] = None) -> SoakReport:
     """Run every (world, seed) pair under faults and report failures.
 
     Args:
@@ -324,10 +326,13 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
         out: folder for ``soak.json`` and ``soak.md`` (created; files replaced).
         workers: worker processes; 0 runs everything in this process.
         time_limit_s: mission time limit of each run (s).
+        config_path: YAML parameter file for every run (None: the defaults).
 
     Raises:
-        InputError: a world or the fault file cannot be used (checked before any run).
+        InputError: a world, the fault file or the parameter file cannot be
+            used (checked before any run).
     """
+    from ..config import load_config
     from ..world.model import load_world
     from .faults import load_faults
     seed_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
@@ -337,8 +342,11 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
         load_world(path)
     if faults != "random":
         load_faults(faults)
+    if config_path is not None:
+        load_config(config_path)
     specs = [RunSpec(world=w, seed=s, faults=faults, robots=robots, time_limit_s=time_limit_s,
-                     deadlock_s=deadlock_s, grace_s=grace_s, random_tasks=random_tasks)
+                     deadlock_s=deadlock_s, grace_s=grace_s, random_tasks=random_tasks,
+                     config_path=config_path)
              for w in worlds for s in seed_list]
     wall0 = time.perf_counter()
     partial = None
@@ -350,7 +358,7 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
     results = _run_all(specs, workers, progress, partial)
     settings = {"seeds": seed_list, "worlds": list(worlds), "faults": faults, "workers": workers,
                 "time_limit_s": time_limit_s, "robots": robots, "deadlock_s": deadlock_s,
-                "grace_s": grace_s, "method": "flykites"}
+                "grace_s": grace_s, "method": "flykites", "config_path": config_path}
     report = SoakReport(results, time.perf_counter() - wall0, settings)
     if out:
         write_report(out, report)

@@ -30,6 +30,7 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--robots", type=_positive_int, default=8)
     p.add_argument("--deadlock", type=_positive_float, default=300.0, metavar="S",
                    help="mission seconds without progress that count as a deadlock (default 300)")
+    p.add_argument("--config", default=None, metavar="F", help="YAML parameter file for every run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_soak)
 
@@ -41,7 +42,7 @@ def cmd_soak(args: argparse.Namespace) -> int:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     report = soak(seeds, args.worlds, faults=args.faults, out=args.out, workers=args.workers,
                   time_limit_s=args.time_limit, robots=args.robots, deadlock_s=args.deadlock,
-                  progress=not getattr(args, "quiet", False))
+                  progress=not getattr(args, "quiet", False), config_path=args.config)
     counts = ", ".join(f"{kind} {n}" for kind, n in report.counts.items())
     print(f"soak: {len(report.runs)} runs, {report.failed_runs} failed ({counts}) in {report.wall_s:.0f} s")
     print(f"wrote {args.out}/soak.json, soak.md")
