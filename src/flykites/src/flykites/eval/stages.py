@@ -73,8 +73,8 @@ def stage_rows(runs: Sequence[Any], world: str, methods: Sequence[str]) -> List[
     return rows
 
 
-def _num(value: Optional[float], decimals: int = 1) -> str:
-    return "—" if value is None else f"{value:.{decimals}f}"
+def _num(value: Optional[float], decimals: int = 1, missing: str = "—") -> str:
+    return missing if value is None else f"{value:.{decimals}f}"
 
 
 def table_cells(row: Dict[str, Any]) -> List[str]:
@@ -95,6 +95,6 @@ def stages_csv_header() -> List[str]:
 
 def stages_csv_rows(world: str, rows: List[Dict[str, Any]]) -> List[List[str]]:
     def num(v: Optional[float]) -> str:
-        return "" if v is None else f"{v:.3f}"
+        return _num(v, 3, missing="")
     return [[world, r["method"], str(r["tasks"]), str(r["served"])] + [num(r["stages"][k]) for k in STAGES]
             + [num(r["latency"]), num(r["t5"]), str(r["t5_tasks"]), num(r["relays"])] for r in rows]
