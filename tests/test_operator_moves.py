@@ -153,6 +153,26 @@ def test_a_walk_under_way_goes_on_when_a_told_walk_is_dropped_for_a_chain():
     assert op.target == (8.0, 1.0) and op.state.target == (8.0, 1.0)
 
 
+def test_a_walk_announced_in_mid_walk_tells_where_the_operator_will_wait():
+    """Until its echo an announced walk does not begin, so the operator
+    waits where the walk under way ends: that is the point it tells (robots
+    that miss it at the new target look there).  It used to tell where it
+    was when it announced: an emporium run (operator_step_m 24) announced
+    5.3 m short of its walk's end, and no robot found it for 4600 s."""
+    op = operator_in_corridor(known_m=30.0)
+    op.set_target((8.0, 1.0))
+    op._walk()
+    op.here = (3.0, 1.0)                               # on the way
+    _ring_robot_visits(op, op.now)
+    op._follow_fleet()
+    assert op._announced is not None and op.state.target == op._announced
+    assert op.state.point == (8.0, 1.0) == op.target   # the walk's end, not (3, 1)
+    op.here = op.target                                # arrived; nobody echoed
+    op.now += 5.0
+    op._walk()
+    assert op.target == (8.0, 1.0) and op._pending_walk is None
+
+
 def test_an_operator_that_stopped_short_of_its_target_stands_where_it_stopped():
     from types import SimpleNamespace
 

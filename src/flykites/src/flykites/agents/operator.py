@@ -291,8 +291,13 @@ class FlyKitesOperator:
         echoed for T_h is replaced by the next one."""
         target = (float(target[0]), float(target[1]))
         # self.target (where the desk plans chains from) moves only with the
-        # walk: until then we stand here.
-        self.state = OperatorState(self.here, target, self.now)
+        # walk: until then we stand where the walk under way ends (here when
+        # we stand), so that is the point we tell.  Telling where we were
+        # sent the fleet 5.3 m wide of an operator that announced in
+        # mid-walk and then waited at its walk's end for an echo that never
+        # came (emporium, seed 4, operator_step_m 24: nobody found it from
+        # 1344 s to the 6000 s limit).
+        self.state = OperatorState(self.target, target, self.now)
         self._announced = target
         self.log.add(self.now, "operator_announce", target=target)
 
