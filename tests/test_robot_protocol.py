@@ -77,6 +77,38 @@ def test_a_robot_that_misses_the_operator_twice_at_a_place_looks_for_it_elsewher
     assert r.operator.target == (15.0, 2.0)            # then the newest robot position
 
 
+def test_a_robot_that_searched_every_place_of_its_news_sweeps_its_map_then_starts_again():
+    """(Not the paper's.)  An orphan robot that only cycled through its stale
+    news never found an operator that had walked after the fleet (cave,
+    seed 3, max_plan_frontiers 5: 4400 s).  Once every place of its news is
+    searched it goes to the reachable place farthest from every place
+    searched, until the whole known map lies within link range of one."""
+    from flykites.agents.packets import OperatorState
+    r = robot("robot_3", "robot_2", "robot_4", cells=300)
+    m = r.knowledge.data
+    m[:, :] = 100
+    m[10:40, 10:290] = 0                               # a corridor, x 1-29 m, y 1-4 m
+    r.knowledge.version += 1
+    r.operator = r.operator_heard = OperatorState((2.0, 2.5), (2.0, 2.5), 100.0)
+    r.here = (2.0, 2.5)
+    r._search_operator()
+    assert r.operator.target == (2.0, 2.5)             # the first miss: wait, it may come back
+    visited = [r.here]
+    for _ in range(20):
+        r._search_operator()
+        if r.operator.target == (2.0, 2.5):
+            break                                      # swept: back to the newest news
+        assert r.operator.stamp_s == 100.0             # a guess: any real news replaces it
+        assert min(math.dist(r.operator.target, q) for q in visited) > r.config.link_range_m
+        r.here = r.operator.target
+        visited.append(r.here)
+    else:
+        raise AssertionError("the sweep did not end")
+    assert visited[1][0] > 25.0                        # the far end first
+    xs = np.arange(1.5, 28.6, 0.5)
+    assert all(min(math.dist((x, 2.5), q) for q in visited) <= r.config.link_range_m + 1.5 for x in xs)
+
+
 @pytest.mark.parametrize("robot_news_s", [50.0, 300.0])
 def test_a_robot_looks_for_the_operator_where_it_stood_when_it_announced_its_walk(robot_news_s):
     """The operator may never have left (or walked back for a chain that

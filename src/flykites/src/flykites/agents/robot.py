@@ -525,8 +525,41 @@ class FlyKitesRobot:
                         self.operator = OperatorState(tuple(point), tuple(point), self.operator.stamp_s)
                         self.log.add(self.now, "operator_search", point=tuple(point))
                         return
-            # Everywhere searched: start again from the newest news (but not here).
+            # Every place our news points to searched: look where we have
+            # not been, then start again from the newest news (but not here).
+            # An orphan robot that only cycled through its stale news never
+            # found an operator that had walked after the fleet (cave, seed 3,
+            # max_plan_frontiers 5: from 1565 s to the 6000 s limit).
+            place = self._unsearched_place()
+            if place is not None:
+                self.missed_at.append(place)     # no first-miss wait at a guess of our own
+                self.operator = OperatorState(place, place, self.operator.stamp_s)
+                self.log.add(self.now, "operator_search", point=place, sweep=True)
+                return
             self.searched = [self.here]
+
+    def _unsearched_place(self) -> Optional[Point]:
+        """The node of our map, reachable from here, farthest (straight line)
+        from every place searched, or None if every reachable node lies
+        within link range of one (not in the paper).  Visiting these in turn
+        sweeps the known map: the operator stands on it, and the link is
+        checked at every step of the way, not only at the places."""
+        nav = self.knowledge.nav(self.now)
+        field = nav.field(self.here)
+        if field is None or not self.searched:
+            return None
+        reach = np.flatnonzero(np.isfinite(field.distances))
+        if reach.size == 0:
+            return None
+        pts = nav.node_points[reach]
+        done = np.array(self.searched + self.missed_at, dtype=float)
+        gap = np.full(len(pts), np.inf)
+        for q in done:                          # a few dozen places at most
+            gap = np.minimum(gap, np.hypot(pts[:, 0] - q[0], pts[:, 1] - q[1]))
+        k = int(np.argmax(gap))
+        if gap[k] <= self.config.link_range_m:
+            return None
+        return (float(pts[k, 0]), float(pts[k, 1]))
 
     def _may_meet(self, ev: PlanEvent) -> bool:
         """The planner of a pair first settles an earlier-or-equal meeting
