@@ -77,12 +77,12 @@ def test_a_robot_that_misses_the_operator_twice_at_a_place_looks_for_it_elsewher
     assert r.operator.target == (15.0, 2.0)            # then the newest robot position
 
 
-def test_a_robot_that_searched_every_place_of_its_news_sweeps_its_map_then_starts_again():
+def test_a_robot_that_searched_every_place_of_its_news_tries_one_new_place_per_round():
     """(Not the paper's.)  An orphan robot that only cycled through its stale
     news never found an operator that had walked after the fleet (cave,
     seed 3, max_plan_frontiers 5: 4400 s).  Once every place of its news is
-    searched it goes to the reachable place farthest from every place
-    searched, until the whole known map lies within link range of one."""
+    searched it tries the reachable place farthest from every place
+    searched, then its news again: rounds of news and new places in turn."""
     from flykites.agents.packets import OperatorState
     r = robot("robot_3", "robot_2", "robot_4", cells=300)
     m = r.knowledge.data
@@ -90,23 +90,23 @@ def test_a_robot_that_searched_every_place_of_its_news_sweeps_its_map_then_start
     m[10:40, 10:290] = 0                               # a corridor, x 1-29 m, y 1-4 m
     r.knowledge.version += 1
     r.operator = r.operator_heard = OperatorState((2.0, 2.5), (2.0, 2.5), 100.0)
+    r.states["robot_5"] = RobotState("robot_5", (10.0, 2.5), 300.0, "spread")
     r.here = (2.0, 2.5)
-    r._search_operator()
-    assert r.operator.target == (2.0, 2.5)             # the first miss: wait, it may come back
-    visited = [r.here]
-    for _ in range(20):
+    targets = []
+    for _ in range(9):
         r._search_operator()
-        if r.operator.target == (2.0, 2.5):
-            break                                      # swept: back to the newest news
-        assert r.operator.stamp_s == 100.0             # a guess: any real news replaces it
-        assert min(math.dist(r.operator.target, q) for q in visited) > r.config.link_range_m
-        r.here = r.operator.target
-        visited.append(r.here)
-    else:
-        raise AssertionError("the sweep did not end")
-    assert visited[1][0] > 25.0                        # the far end first
-    xs = np.arange(1.5, 28.6, 0.5)
-    assert all(min(math.dist((x, 2.5), q) for q in visited) <= r.config.link_range_m + 1.5 for x in xs)
+        if r.operator.target != r.here:
+            assert r.operator.stamp_s == 100.0         # a guess: any real news replaces it
+            targets.append(r.operator.target)
+            r.here = r.operator.target
+    news = [(10.0, 2.5), (2.0, 2.5)]
+    assert targets[0] == news[0]
+    assert targets[1][0] > 25.0                        # new: the far end of the corridor
+    assert targets[2] == news[1]                       # the news again
+    assert 14.0 < targets[3][0] < 24.0                 # new: between the far end and the news
+    assert targets[4] == news[0]
+    new_places = [targets[1], targets[3]]
+    assert math.dist(*new_places) > r.config.link_range_m
 
 
 @pytest.mark.parametrize("robot_news_s", [50.0, 300.0])

@@ -525,14 +525,18 @@ class FlyKitesRobot:
                         self.operator = OperatorState(tuple(point), tuple(point), self.operator.stamp_s)
                         self.log.add(self.now, "operator_search", point=tuple(point))
                         return
-            # Every place our news points to searched: look where we have
-            # not been, then start again from the newest news (but not here).
-            # An orphan robot that only cycled through its stale news never
-            # found an operator that had walked after the fleet (cave, seed 3,
-            # max_plan_frontiers 5: from 1565 s to the 6000 s limit).
+            # Every place our news points to searched: one place where we
+            # have not been, then the news again from the newest (but not
+            # here).  An orphan robot that only cycled through its stale news
+            # never found an operator that had walked after the fleet (cave,
+            # seed 3, max_plan_frontiers 5: from 1565 s to the 6000 s limit).
+            # Sweeping the whole map before the news again kept a sep robot
+            # away 560 s longer (emporium, seed 0): the operator had come back
+            # to a place of its news.
             place = self._unsearched_place()
             if place is not None:
-                self.missed_at.append(place)     # no first-miss wait at a guess of our own
+                self.missed_at.append(place)     # remembered; no first-miss wait at a guess of our own
+                self.searched = [self.here]
                 self.operator = OperatorState(place, place, self.operator.stamp_s)
                 self.log.add(self.now, "operator_search", point=place, sweep=True)
                 return
@@ -540,10 +544,11 @@ class FlyKitesRobot:
 
     def _unsearched_place(self) -> Optional[Point]:
         """The node of our map, reachable from here, farthest (straight line)
-        from every place searched, or None if every reachable node lies
-        within link range of one (not in the paper).  Visiting these in turn
-        sweeps the known map: the operator stands on it, and the link is
-        checked at every step of the way, not only at the places."""
+        from every place searched or missed, or None if every reachable node
+        lies within link range of one (not in the paper).  One such place per
+        round of the news sweeps the known map in time: the operator stands
+        on it, and the link is checked at every step of the way, not only at
+        the places."""
         nav = self.knowledge.nav(self.now)
         field = nav.field(self.here)
         if field is None or not self.searched:
