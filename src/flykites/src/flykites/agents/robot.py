@@ -531,8 +531,8 @@ class FlyKitesRobot:
             # never found an operator that had walked after the fleet (cave,
             # seed 3, max_plan_frontiers 5: from 1565 s to the 6000 s limit).
             # Sweeping the whole map before the news again kept a sep robot
-            # away 560 s longer (emporium, seed 0): the operator had come back
-            # to a place of its news.
+            # from the operator 560 s longer than going round its news again
+            # (emporium, seed 0).
             place = self._unsearched_place()
             if place is not None:
                 self.missed_at.append(place)     # remembered; no first-miss wait at a guess of our own
