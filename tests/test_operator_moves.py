@@ -136,17 +136,24 @@ def test_a_robot_told_a_new_target_echoes_it_at_once_and_the_operator_goes():
     assert not [a for a in out if isinstance(a, Send) and a.packet.dst == OPERATOR]
 
 
-def test_a_walk_under_way_goes_on_when_a_told_walk_is_dropped_for_a_chain():
-    """An emporium run: the drop set the target to the place mid-walk while
-    the operator walked on, so it looked as walking for ever and the desk
-    never started T_k."""
-    from flykites.agents.task_desk import TaskRecord
+def _announced_in_mid_walk() -> FlyKitesOperator:
+    """An operator 3 m along its walk to (8, 1) when a ring robot visits and
+    it announces its next walk."""
     op = operator_in_corridor(known_m=30.0)
     op.set_target((8.0, 1.0))
     op._walk()
     op.here = (3.0, 1.0)                               # on the way
     _ring_robot_visits(op, op.now)
     op._follow_fleet()
+    return op
+
+
+def test_a_walk_under_way_goes_on_when_a_told_walk_is_dropped_for_a_chain():
+    """An emporium run: the drop set the target to the place mid-walk while
+    the operator walked on, so it looked as walking for ever and the desk
+    never started T_k."""
+    from flykites.agents.task_desk import TaskRecord
+    op = _announced_in_mid_walk()
     assert op._announced is not None
     op.desk.tasks[7] = TaskRecord(7, (20.0, 1.0), "robot_2", 1.0, 30.0, status="assigned")
     op._drop_announcement_for_chains()
@@ -159,12 +166,7 @@ def test_a_walk_announced_in_mid_walk_tells_where_the_operator_will_wait():
     that miss it at the new target look there).  It used to tell where it
     was when it announced: an emporium run (operator_step_m 24) announced
     5.3 m short of its walk's end, and no robot found it for 4600 s."""
-    op = operator_in_corridor(known_m=30.0)
-    op.set_target((8.0, 1.0))
-    op._walk()
-    op.here = (3.0, 1.0)                               # on the way
-    _ring_robot_visits(op, op.now)
-    op._follow_fleet()
+    op = _announced_in_mid_walk()
     assert op._announced is not None and op.state.target == op._announced
     assert op.state.point == (8.0, 1.0) == op.target   # the walk's end, not (3, 1)
     op.here = op.target                                # arrived; nobody echoed
