@@ -550,6 +550,34 @@ def test_a_task_given_up_and_reopened_with_its_chain_at_once_gives_its_robot_the
     assert r.role is not None and r.role.task_id == 1 and 1 not in r.finished_tasks
 
 
+def test_a_task_robot_that_gave_up_its_role_waits_again_when_the_operator_plans_the_task_again():
+    """The task robot of two tasks gave up its role for the first (its chain
+    fell silent) and came home, where the operator had planned that task
+    again ("confirmed", news newer than the give-up).  It waits at that
+    task's place, where the operator sends the new chain, not at its other
+    task's (cave_fingers soak, seed 48: neither chain came up for 900 s)."""
+    from flykites.agents.packets import RelayAssignment
+    r = robot("robot_1", "robot_8", "robot_2")
+    r.now = 700.0
+    r._take_role(RelayAssignment(1, "robot_1", (42.0, 6.0), 0, ("robot_1", "robot_7", "robot_6"), 700.0))
+    r.now = 1914.0
+    r._give_up_role()
+    r.tasks[2] = TaskNews(2, (71.0, 55.0), "robot_1", 1.0, "confirmed", 70.0, received_s=1148.0, stamp_s=1900.0)
+    # news from before the give-up, or of the old chain, does not bring the first task back
+    r.tasks[1] = TaskNews(1, (42.0, 6.0), "robot_1", 1.0, "confirmed", 60.0, received_s=617.0, stamp_s=1900.0)
+    assert r._own_confirmed_task().task_id == 2
+    r.tasks[1] = TaskNews(1, (42.0, 6.0), "robot_1", 1.0, "assigned", 60.0, received_s=617.0, stamp_s=1938.0)
+    assert r._own_confirmed_task().task_id == 2
+    # the operator's re-plan, heard at home after the give-up: wait for it first
+    r.tasks[1] = TaskNews(1, (42.0, 6.0), "robot_1", 1.0, "confirmed", 60.0, received_s=617.0, stamp_s=1938.0)
+    assert r._own_confirmed_task().task_id == 1
+    # an older role of that task stays refused; the new chain's role is taken
+    r._take_role(RelayAssignment(1, "robot_1", (42.0, 6.0), 0, ("robot_1", "robot_7", "robot_6"), 700.0))
+    assert r.role is None
+    r._take_role(RelayAssignment(1, "robot_1", (42.0, 6.0), 0, ("robot_1", "robot_7"), 1991.0))
+    assert r.role is not None and r.role.stamp_s == 1991.0
+
+
 def test_a_task_robot_waits_on_the_operators_clock_when_its_task_is_planned_again():
     """The operator restarts the task robot's wait when it reopens the task
     (or re-plans it for a lost relay).  A robot that kept the start of its

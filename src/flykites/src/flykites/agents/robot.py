@@ -141,6 +141,7 @@ class FlyKitesRobot:
         self.await_done: Dict[int, float] = {}   # task -> when we stopped waiting at its p_k (not again)
         self.news_sent: Set[int] = set()   # discovered tasks a messenger of ours (or our partner) carries home
         self.abandoned: Dict[int, float] = {}   # task -> stamp of the role we gave up
+        self.gave_up_s: Dict[int, float] = {}   # task -> when we gave that role up
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
         self.anchor_way: Optional[Point] = None   # a known place on the way to an anchor off our map
@@ -892,6 +893,7 @@ class FlyKitesRobot:
         task is still taken."""
         role = self.role
         self.abandoned[role.task_id] = role.stamp_s
+        self.gave_up_s[role.task_id] = self.now
         self.role = None
         self.mode = "spread"
         self.pred = self.succ = ""
@@ -1101,11 +1103,23 @@ class FlyKitesRobot:
         if self.role is not None:
             return None
         mine = [n for n in self.tasks.values() if n.robot == self.name and n.status in ("confirmed", "assigned")
-                and n.task_id not in self.finished_tasks and n.task_id not in self.abandoned
+                and n.task_id not in self.finished_tasks and not self._role_still_given_up(n)
                 and n.task_id not in self.await_done]
         # The one the operator serves first: a decided chain, else its order (priority, then age).
         return min(mine, key=lambda n: (n.status != "assigned", -n.priority, n.received_s, n.task_id)) \
             if mine else None
+
+    def _role_still_given_up(self, news: TaskNews) -> bool:
+        """We gave up a role for this task of ours and the operator has not
+        planned it again since.  News newer than the give-up that says
+        "confirmed" (no chain decided) is the operator's re-plan: we then
+        wait at p_k for the new chain as for any confirmed task of ours (not
+        in the paper).  Ignoring it for good sent the task robot to wait at
+        its other task's place while the operator sent the new chain to the
+        first one: neither came up for 900 s (cave_fingers soak, seed 48)."""
+        if news.task_id not in self.abandoned:
+            return False
+        return not (news.status == "confirmed" and news.stamp_s > self.gave_up_s.get(news.task_id, math.inf))
 
     def _await_at_task(self, obs: Observation, actions: List) -> bool:
         """With no event left and our task confirmed, wait for its role at p_k
