@@ -556,7 +556,7 @@ def test_a_task_robot_that_gave_up_its_role_waits_again_when_the_operator_plans_
     again ("confirmed", news newer than the give-up).  It waits at that
     task's place, where the operator sends the new chain, not at its other
     task's (cave_fingers soak, seed 48: neither chain came up for 900 s)."""
-    from flykites.agents.packets import RelayAssignment
+    from flykites.agents.packets import DataExchange, RelayAssignment
     r = robot("robot_1", "robot_8", "robot_2")
     r.now = 700.0
     r._take_role(RelayAssignment(1, "robot_1", (42.0, 6.0), 0, ("robot_1", "robot_7", "robot_6"), 700.0))
@@ -569,7 +569,8 @@ def test_a_task_robot_that_gave_up_its_role_waits_again_when_the_operator_plans_
     r.tasks[1] = TaskNews(1, (42.0, 6.0), "robot_1", 1.0, "assigned", 60.0, received_s=617.0, stamp_s=1938.0)
     assert r._own_confirmed_task().task_id == 2
     # the operator's re-plan, heard at home after the give-up: wait for it first
-    r.tasks[1] = TaskNews(1, (42.0, 6.0), "robot_1", 1.0, "confirmed", 60.0, received_s=617.0, stamp_s=1938.0)
+    replanned = TaskNews(1, (42.0, 6.0), "robot_1", 1.0, "confirmed", 60.0, received_s=617.0, stamp_s=1939.0)
+    r._absorb(DataExchange("operator", 1939.0, tasks=(replanned,)))
     assert r._own_confirmed_task().task_id == 1
     # an older role of that task stays refused; the new chain's role is taken
     r._take_role(RelayAssignment(1, "robot_1", (42.0, 6.0), 0, ("robot_1", "robot_7", "robot_6"), 700.0))
