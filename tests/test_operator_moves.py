@@ -189,6 +189,28 @@ def test_an_operator_that_stopped_short_of_its_target_stands_where_it_stopped():
     assert op.driver.goal is None and op.target == (4.0, 1.0) and op.state.target == (4.0, 1.0)
 
 
+def test_a_walk_announced_in_mid_walk_and_then_stopped_short_is_told_from_where_it_stopped():
+    """The walk under way fails after the next walk was announced: the
+    operator stands where it stopped and still tells the announced walk,
+    so the state an echo confirms is the walk that then begins (it used
+    to tell "standing here, going nowhere" while keeping the announcement,
+    and the next echo started a walk that no robot knew of)."""
+    from types import SimpleNamespace
+
+    from flykites.agents.interface import NavStatus
+    op = _announced_in_mid_walk()
+    told = op._announced
+    assert told is not None and op.driver.goal is not None
+    obs = SimpleNamespace(time_s=op.now + 1.0, pose=SimpleNamespace(xy=(3.5, 1.0)), inbox=[],
+                          nav=NavStatus.FAILED, neighbours=frozenset())
+    op.step(obs)
+    assert op.target == (3.5, 1.0) and op.state.point == (3.5, 1.0) and op.state.target == told
+    op.now += 1.0
+    op._absorb("robot_1", _data_from(op, op.state))      # a robot echoes what we told
+    actions = op._walk()
+    assert actions and op.target == told and op.state.target == told
+
+
 def test_a_walk_to_a_place_off_the_graph_goes_to_the_nearest_reachable_place():
     """A chain's place planned on the map may lie just off the operator's
     navigation graph (in a soak run, 1 m away in a wall's clearance); the

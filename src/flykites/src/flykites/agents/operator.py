@@ -106,9 +106,12 @@ class FlyKitesOperator:
             if self.is_walking():
                 # Stopped short of the target (a failed walk): we stand here
                 # now, which is where the desk plans chains from and where
-                # T_k may start (TaskDesk.on_ping).
+                # T_k may start (TaskDesk.on_ping).  A walk announced
+                # meanwhile stays announced, told from here: its echo would
+                # otherwise start a walk that our state does not show.
                 self.target = self.here
-                self.state = OperatorState(self.here, self.here, self.now)
+                told = self._announced if self._announced is not None else self.here
+                self.state = OperatorState(self.here, told, self.now)
         return actions + self._walk()
 
     # -- data ---------------------------------------------------------------------
