@@ -579,6 +579,29 @@ def test_a_task_robot_that_gave_up_its_role_waits_again_when_the_operator_plans_
     assert r.role is not None and r.role.stamp_s == 1991.0
 
 
+def test_a_task_robot_that_waited_out_its_task_once_waits_again_after_a_later_role_is_given_up():
+    """The robot once waited out its task at p_k (no role came) and went
+    home; later it took a role for that task, its chain fell silent and it
+    gave the role up; the operator planned the task again.  It waits at
+    p_k again: the earlier wait must not hide the re-plan (else it goes to
+    its other task's place, the cave_fingers soak 48 failure)."""
+    from flykites.agents.packets import DataExchange, RelayAssignment
+    r = robot("robot_1", "robot_8", "robot_2")
+    r.await_done[1] = 900.0                                  # waited out at p_1 once
+    r.tasks[2] = TaskNews(2, (71.0, 55.0), "robot_1", 1.0, "confirmed", 70.0, received_s=1148.0, stamp_s=1000.0)
+    r.tasks[1] = TaskNews(1, (42.0, 6.0), "robot_1", 1.0, "confirmed", 60.0, received_s=617.0, stamp_s=1000.0)
+    r.now = 1000.0
+    assert r._own_confirmed_task().task_id == 2               # p_1 waited out: not again on its own
+    r.now = 1200.0
+    r._take_role(RelayAssignment(1, "robot_1", (42.0, 6.0), 0, ("robot_1", "robot_7"), 1200.0))
+    assert r.role is not None
+    r.now = 1914.0
+    r._give_up_role()
+    replanned = TaskNews(1, (42.0, 6.0), "robot_1", 1.0, "confirmed", 60.0, received_s=617.0, stamp_s=1939.0)
+    r._absorb(DataExchange("operator", 1939.0, tasks=(replanned,)))
+    assert r._own_confirmed_task().task_id == 1
+
+
 def test_a_task_robot_waits_on_the_operators_clock_when_its_task_is_planned_again():
     """The operator restarts the task robot's wait when it reopens the task
     (or re-plans it for a lost relay).  A robot that kept the start of its

@@ -1104,10 +1104,17 @@ class FlyKitesRobot:
             return None
         mine = [n for n in self.tasks.values() if n.robot == self.name and n.status in ("confirmed", "assigned")
                 and n.task_id not in self.finished_tasks and not self._role_still_given_up(n)
-                and n.task_id not in self.await_done]
+                and not self._waited_out_at(n.task_id)]
         # The one the operator serves first: a decided chain, else its order (priority, then age).
         return min(mine, key=lambda n: (n.status != "assigned", -n.priority, n.received_s, n.task_id)) \
             if mine else None
+
+    def _waited_out_at(self, task_id: int) -> bool:
+        """We stopped waiting at this task's place (or could not reach it)
+        and have not given up a role for it since: a role taken and given up
+        later makes the operator's re-plan count again (_role_still_given_up)."""
+        done = self.await_done.get(task_id)
+        return done is not None and self.gave_up_s.get(task_id, -math.inf) <= done
 
     def _role_still_given_up(self, news: TaskNews) -> bool:
         """We gave up a role for this task of ours and the operator has not
