@@ -166,13 +166,17 @@ def test_a_walk_announced_in_mid_walk_tells_where_the_operator_will_wait():
     that miss it at the new target look there).  It used to tell where it
     was when it announced: an emporium run (operator_step_m 24) announced
     5.3 m short of its walk's end, and no robot found it for 4600 s."""
+    from types import SimpleNamespace
+
+    from flykites.agents.interface import NavStatus
     op = _announced_in_mid_walk()
-    assert op._announced is not None and op.state.target == op._announced
-    assert op.state.point == (8.0, 1.0) == op.target   # the walk's end, not (3, 1)
-    op.here = op.target                                # arrived; nobody echoed
-    op.now += 5.0
-    op._walk()
-    assert op.target == (8.0, 1.0) and op._pending_walk is None
+    told = op.state
+    assert op._announced is not None and told.target == op._announced
+    assert told.point == (8.0, 1.0) == op.target       # the walk's end, not (3, 1)
+    # arrived, nobody echoed: it waits there, and what it tells still holds
+    obs = SimpleNamespace(time_s=op.now + 5.0, pose=SimpleNamespace(xy=(8.0, 1.0)), inbox=[],
+                          nav=NavStatus.SUCCEEDED, neighbours=frozenset())
+    assert op.step(obs) == [] and op.target == (8.0, 1.0) and op.state == told
 
 
 def test_an_operator_that_stopped_short_of_its_target_stands_where_it_stopped():
