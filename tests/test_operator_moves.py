@@ -148,6 +148,14 @@ def _announced_in_mid_walk() -> FlyKitesOperator:
     return op
 
 
+def _step_at(op: FlyKitesOperator, xy, nav, after_s: float):
+    """One operator step ``after_s`` later, standing at ``xy``, with navigation status ``nav``."""
+    from types import SimpleNamespace
+    obs = SimpleNamespace(time_s=op.now + after_s, pose=SimpleNamespace(xy=xy), inbox=[],
+                          nav=nav, neighbours=frozenset())
+    return op.step(obs)
+
+
 def test_a_walk_under_way_goes_on_when_a_told_walk_is_dropped_for_a_chain():
     """An emporium run: the drop set the target to the place mid-walk while
     the operator walked on, so it looked as walking for ever and the desk
@@ -166,30 +174,23 @@ def test_a_walk_announced_in_mid_walk_tells_where_the_operator_will_wait():
     that miss it at the new target look there).  It used to tell where it
     was when it announced: an emporium run (operator_step_m 24) announced
     5.3 m short of its walk's end, and no robot found it for 4600 s."""
-    from types import SimpleNamespace
-
     from flykites.agents.interface import NavStatus
     op = _announced_in_mid_walk()
     told = op.state
     assert op._announced is not None and told.target == op._announced
     assert told.point == (8.0, 1.0) == op.target       # the walk's end, not (3, 1)
     # arrived, nobody echoed: it waits there, and what it tells still holds
-    obs = SimpleNamespace(time_s=op.now + 5.0, pose=SimpleNamespace(xy=(8.0, 1.0)), inbox=[],
-                          nav=NavStatus.SUCCEEDED, neighbours=frozenset())
-    assert op.step(obs) == [] and op.target == (8.0, 1.0) and op.state == told
+    assert _step_at(op, (8.0, 1.0), NavStatus.SUCCEEDED, 5.0) == []
+    assert op.target == (8.0, 1.0) and op.state == told
 
 
 def test_an_operator_that_stopped_short_of_its_target_stands_where_it_stopped():
-    from types import SimpleNamespace
-
     from flykites.agents.interface import NavStatus
     op = operator_in_corridor(known_m=30.0)
     op.set_target((8.0, 1.0))
     op._walk()
     assert op.driver.goal is not None
-    obs = SimpleNamespace(time_s=op.now + 5.0, pose=SimpleNamespace(xy=(4.0, 1.0)), inbox=[],
-                          nav=NavStatus.FAILED, neighbours=frozenset())
-    op.step(obs)
+    _step_at(op, (4.0, 1.0), NavStatus.FAILED, 5.0)
     assert op.driver.goal is None and op.target == (4.0, 1.0) and op.state.target == (4.0, 1.0)
 
 
@@ -199,15 +200,11 @@ def test_a_walk_announced_in_mid_walk_and_then_stopped_short_is_told_from_where_
     so the state an echo confirms is the walk that then begins (it used
     to tell "standing here, going nowhere" while keeping the announcement,
     and the next echo started a walk that no robot knew of)."""
-    from types import SimpleNamespace
-
     from flykites.agents.interface import NavStatus
     op = _announced_in_mid_walk()
     told = op._announced
     assert told is not None and op.driver.goal is not None
-    obs = SimpleNamespace(time_s=op.now + 1.0, pose=SimpleNamespace(xy=(3.5, 1.0)), inbox=[],
-                          nav=NavStatus.FAILED, neighbours=frozenset())
-    op.step(obs)
+    _step_at(op, (3.5, 1.0), NavStatus.FAILED, 1.0)
     assert op.target == (3.5, 1.0) and op.state.point == (3.5, 1.0) and op.state.target == told
     op.now += 1.0
     op._absorb("robot_1", _data_from(op, op.state))      # a robot echoes what we told

@@ -1124,9 +1124,10 @@ class FlyKitesRobot:
         in the paper).  Ignoring it for good sent the task robot to wait at
         its other task's place while the operator sent the new chain to the
         first one: neither came up for 900 s (cave_fingers soak, seed 48)."""
-        if news.task_id not in self.abandoned:
+        given_up_s = self.gave_up_s.get(news.task_id)
+        if given_up_s is None:
             return False
-        return not (news.status == "confirmed" and news.stamp_s > self.gave_up_s.get(news.task_id, math.inf))
+        return not (news.status == "confirmed" and news.stamp_s > given_up_s)
 
     def _await_at_task(self, obs: Observation, actions: List) -> bool:
         """With no event left and our task confirmed, wait for its role at p_k
