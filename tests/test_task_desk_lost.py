@@ -430,3 +430,72 @@ def test_late_news_older_than_the_lost_limit_now_does_not_reopen_a_task_just_to_
     op.desk._replan_broken()
     assert rec.status == "unservable"
     assert not any(e.kind == "task_reopened" for e in op.log.drain())
+
+
+def two_relay_chain_at_10s():
+    """Task 7 of robot_2 assigned at t = 10 s with robot_3 (anchor (2.5, 2.5),
+    index 1) and robot_4 (anchor (1.8, 1.8), index 2, next to the operator)."""
+    from flykites.agents.packets import RelayAssignment
+    op = operator_at(0.0)
+    for k, name in enumerate(ROBOTS):
+        heard(op, name, 0.0, ROBOTS[k - 1], ROBOTS[(k + 1) % 4])
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    assert op.desk.confirm_task(7, 30.0)
+    op.now = 10.0
+    rec = op.desk.tasks[7]
+    roles = {"robot_3": RelayAssignment(7, "robot_3", (2.5, 2.5), 1),
+             "robot_4": RelayAssignment(7, "robot_4", (1.8, 1.8), 2)}
+    op.desk._commit(rec, roles, SimpleNamespace(anchors=[(2.5, 2.5), (1.8, 1.8)], n_relays=2,
+                                                operator=(1.0, 1.0)), None)
+    assert rec.chain == ("robot_2", "robot_3", "robot_4")
+    return op, rec
+
+
+def down_neighbour_holds(op: FlyKitesOperator, from_s: float, to_s: float, relay_news_s=None) -> None:
+    """robot_4 reports itself at its anchor every 30 s from ``from_s`` to
+    ``to_s``; with ``relay_news_s`` its data also carry news of robot_3 that
+    old, and of i_k (robot_2, at p_k) through robot_3, 30 s older still."""
+    t = from_s
+    while t <= to_s:
+        op.now = t
+        op.states["robot_4"] = RobotState("robot_4", (1.8, 1.8), t, "relay", (), "", "")
+        if relay_news_s is not None:
+            op.states["robot_3"] = RobotState("robot_3", (2.5, 2.5), t - relay_news_s, "relay", (), "", "")
+            op.states["robot_2"] = RobotState("robot_2", (3.0, 3.0), t - relay_news_s - 30.0, "task", (), "", "")
+        op.desk._replan_broken()
+        t += 30.0
+
+
+def test_a_dead_relay_whose_down_neighbour_holds_its_anchor_is_presumed_lost_before_16_t_h():
+    """Soak cave_fingers 48: a relay died while its chain formed, and the
+    operator planned the task again only 16 T_h after its role."""
+    from flykites.agents.task_desk import RELAY_ABSENT_T_H
+    op, rec = two_relay_chain_at_10s()
+    t_h = op.config.return_latency_s
+    absent_s = RELAY_ABSENT_T_H * t_h
+    op.states["robot_3"] = RobotState("robot_3", (8.0, 8.0), 20.0, "transition", (), "", "")   # then it died
+    op.states["robot_2"] = RobotState("robot_2", (3.0, 3.0), 20.0, "task", (), "", "")         # waits at p_k
+    down_neighbour_holds(op, 40.0, 40.0 + absent_s - 30.0)
+    assert rec.status == "assigned"                 # it may still be on its way
+    down_neighbour_holds(op, 40.0 + absent_s, 40.0 + absent_s)
+    assert rec.status == "confirmed" and "robot_3" in op.desk.lost_robots()
+    assert "robot_3" not in op.desk.ring and op.now < 10.0 + 16.0 * t_h
+    assert "robot_2" not in op.desk.lost_robots()   # i_k behind the dead relay is not lost with it
+
+
+def test_a_relay_its_down_neighbour_hears_of_is_not_presumed_lost():
+    op, rec = two_relay_chain_at_10s()
+    down_neighbour_holds(op, 40.0, 40.0 + 12.0 * op.config.return_latency_s, relay_news_s=30.0)
+    assert rec.status == "assigned"
+
+
+def test_a_relay_whose_down_neighbour_is_not_at_its_anchor_waits_for_the_16_t_h_limit():
+    op, rec = two_relay_chain_at_10s()
+    t_h = op.config.return_latency_s
+    t = 40.0
+    while t < 10.0 + 16.0 * t_h - 30.0:             # robot_4 heard of, but away from its anchor
+        op.now = t
+        op.states["robot_4"] = RobotState("robot_4", (5.0, 1.0), t, "relay", (), "", "")
+        op.desk._replan_broken()
+        t += 30.0
+    assert rec.status == "assigned" and "robot_3" not in op.desk.lost_robots()

@@ -65,6 +65,13 @@ TASK_ROBOT_ABSENT_T_H = 3.0
 # the give-up can never do so; one that died later was still alive then,
 # and its reopened task meets the lost limits again.
 LOST_NEWS_WINDOW_T_H = TASK_ROBOT_ABSENT_T_H
+# A relay of a forming chain whose down-neighbour (the member next toward the
+# operator) has held its anchor this many T_h by its own states, with no news
+# of the relay since, is not at its anchor, where the two would be linked:
+# from then on it is judged like a robot without a role (presumed lost after
+# 4 T_h without news).  A live one is still on its way; relays in Table I's
+# missions reached their anchors at most 230 s after their down-neighbour.
+RELAY_ABSENT_T_H = 6.0
 # sep takes exploration as over when the operator's map did not grow for this
 # many T_h while this share of the fleet brought its data (see _exploration_over).
 SEP_QUIET_T_H = 5.0
@@ -118,9 +125,9 @@ class TaskRecord:
     # The wait for i_k at p_k counts from its first chain (re-plans keep it)
     # or from when it was last heard of; -1 until then and once i_k came home.
     robot_wait_s: float = -1.0
-    # Stamp of the first state of the chain's first relay seen holding its
-    # anchor (mode "relay") for the current roles; -1 while it is not there.
-    first_relay_at_s: float = -1.0
+    # Chain member -> stamp of its first state seen holding its anchor (mode
+    # "relay") for the current roles; absent while it is not there.
+    held_from_s: Dict[str, float] = field(default_factory=dict)
 
     def news(self, now: float) -> TaskNews:
         return TaskNews(self.task_id, self.point, self.robot, self.priority, self.status,
@@ -350,13 +357,34 @@ class TaskDesk:
             elif task.status == "assigned":
                 # It may wait at its anchor (or at p_k) for the others, out of
                 # everyone's reach until the chain is up: a transition can take
-                # many T_h, and a false loss would cost the task.
-                limit = 4.0 * horizon
+                # many T_h, and a false loss would cost the task.  A relay whose
+                # down-neighbour stands without it is not waiting there.
+                limit = horizon if self._relay_absent(task, name) else 4.0 * horizon
             else:
                 continue                  # a standing chain talks through its heartbeat
             if op.now - heard > limit:
                 lost.append(name)
         return lost
+
+    def _anchor_held_s(self, rec: TaskRecord, member: str) -> Optional[float]:
+        """How long [s] chain member ``member`` has held its anchor for
+        ``rec``'s current roles by its own states the operator has (from the
+        first such state to the newest), or None while it is not there."""
+        role = rec.roles.get(member)
+        st = self.op.states.get(member)
+        if role is None or st is None or st.mode != "relay" or st.stamp_s < role.stamp_s or \
+                math.hypot(st.point[0] - role.anchor[0], st.point[1] - role.anchor[1]) > 0.5:
+            rec.held_from_s.pop(member, None)
+            return None
+        return st.stamp_s - rec.held_from_s.setdefault(member, st.stamp_s)
+
+    def _silent_beside(self, rec: TaskRecord, name: str, neighbour: str, absent_s: float) -> bool:
+        """``neighbour`` has held its anchor ``absent_s`` [s] by its own states
+        and the operator has had no news of ``name`` for that long before the
+        newest of them."""
+        held = self._anchor_held_s(rec, neighbour)
+        return held is not None and held >= absent_s and \
+            self._last_heard(name) < self.op.states[neighbour].stamp_s - absent_s
 
     def _task_robot_absent(self, rec: TaskRecord) -> bool:
         """i_k is gone (dead, or stuck elsewhere): it was last heard of at
@@ -372,22 +400,26 @@ class TaskDesk:
         if len(rec.chain) < 2 or rec.chain[1] not in rec.roles:
             return False
         op = self.op
-        first = op.states.get(rec.chain[1])
-        role = rec.roles[rec.chain[1]]
-        at_anchor = first is not None and first.mode == "relay" and first.stamp_s >= role.stamp_s and \
-            math.hypot(first.point[0] - role.anchor[0], first.point[1] - role.anchor[1]) <= 0.5
-        if not at_anchor:
-            rec.first_relay_at_s = -1.0
+        if self._anchor_held_s(rec, rec.chain[1]) is None:
             return False
-        if rec.first_relay_at_s < 0.0:
-            rec.first_relay_at_s = first.stamp_s
         task_robot = op.states.get(rec.robot)
         if task_robot is None or math.hypot(task_robot.point[0] - rec.point[0],
                                             task_robot.point[1] - rec.point[1]) > op.config.link_range_m:
             return False
-        absent_s = TASK_ROBOT_ABSENT_T_H * op.config.return_latency_s
-        return first.stamp_s - rec.first_relay_at_s >= absent_s and \
-            self._last_heard(rec.robot) < first.stamp_s - absent_s
+        return self._silent_beside(rec, rec.robot, rec.chain[1], TASK_ROBOT_ABSENT_T_H * op.config.return_latency_s)
+
+    def _relay_absent(self, rec: TaskRecord, name: str) -> bool:
+        """Relay ``name`` of ``rec``'s forming chain is not at its anchor: its
+        down-neighbour (the next member toward the operator) has held its own
+        anchor, linked to ``name``'s, for RELAY_ABSENT_T_H x T_h by its own
+        states, and the operator has had no news of ``name`` for that long
+        (not in the paper: without this a dead relay held the others for
+        16 T_h; soak, cave_fingers 48).  The last relay, linked to the
+        operator itself, is left to the 16 T_h limit."""
+        k = rec.chain.index(name) if name in rec.chain else 0
+        if k == 0 or k + 1 >= len(rec.chain):
+            return False
+        return self._silent_beside(rec, name, rec.chain[k + 1], RELAY_ABSENT_T_H * self.op.config.return_latency_s)
 
     def _replan_broken(self) -> None:
         """An assigned chain with a lost member never comes up: plan it again.
