@@ -58,6 +58,7 @@ class FlyKitesOperator:
         self.state = OperatorState(setup.start, setup.start, 0.0)
         self.returns: Dict[str, float] = {r: 0.0 for r in setup.robots}
         self.states: Dict[str, RobotState] = {}
+        self.heard: Dict[str, float] = {}          # newest data stamp received from each robot
         self.tasks: Dict[int, TaskNews] = {}
         self.last_reply: Dict[str, float] = {}
         self.now = 0.0
@@ -96,7 +97,7 @@ class FlyKitesOperator:
         self._drop_announcement_for_chains()
         for src in sorted(set(updated)):
             if self.now - self.last_reply.get(src, -math.inf) >= REPLY_COOLDOWN_S:
-                actions.append(Send(Packet(OPERATOR, src, self.data_packet())))
+                actions.append(Send(Packet(OPERATOR, src, self.data_packet(src))))
                 self.last_reply[src] = self.now
         if self.serves_tasks:
             for dst, notice in self.desk.pending_notices():
@@ -117,6 +118,7 @@ class FlyKitesOperator:
     # -- data ---------------------------------------------------------------------
     def _absorb(self, src: str, data: DataExchange) -> None:
         self.knowledge.merge(data.map)
+        self.heard[src] = max(self.heard.get(src, -1.0), data.stamp_s)
         if self._announced is not None and data.operator is not None and \
                 data.operator.stamp_s >= self.state.stamp_s:
             # A robot holds our announced target and will spread it: go.
@@ -136,7 +138,9 @@ class FlyKitesOperator:
             if self.serves_tasks:
                 self.desk.on_news(news)
 
-    def data_packet(self) -> DataExchange:
+    def data_packet(self, to: str = "") -> DataExchange:
+        """Our data D_h for robot ``to``; ``heard_s`` tells it the newest of
+        its stamps we hold, so it knows its map reached us."""
         states = tuple(self.states[k] for k in sorted(self.states))
         tasks = dict((k, v) for k, v in self.tasks.items())
         for news in self.desk.news():
@@ -144,7 +148,7 @@ class FlyKitesOperator:
         return DataExchange(sender=OPERATOR, stamp_s=self.now, map=self.knowledge.snapshot(), states=states,
                             returns=as_pairs(self.returns),
                             tasks=tuple(tasks[k] for k in sorted(tasks)),
-                            operator=self.state, meeting_with="",
+                            operator=self.state, meeting_with="", heard_s=self.heard.get(to, -1.0),
                             relays=self.desk.active_roles(),
                             ring_changes=tuple(self.desk.ring_changes[k] for k in sorted(self.desk.ring_changes)))
 

@@ -120,7 +120,7 @@ class FlyKitesRobot:
         self.last_contact: Dict[str, float] = {}
         self.at_operator_s = -math.inf      # last step in contact with the operator
         self.last_sent: Dict[str, float] = {}       # when we last sent our data to each agent
-        self.sent_version: Dict[str, int] = {}
+        self.map_sent: Dict[str, Tuple[int, float]] = {}   # receiver -> (map version, stamp) of the last packet carrying our map
         self.heard: Dict[str, float] = {}          # newest data stamp received from each agent
         self.partner_heard: Dict[str, float] = {}  # newest of our stamps each agent says it holds
         self.prev_neighbours: frozenset = frozenset()
@@ -217,11 +217,17 @@ class FlyKitesRobot:
     def data_packet(self, meeting_with: str = "", to: str = "") -> DataExchange:
         states = dict(self.states)
         states[self.name] = self.my_state()
-        # The map is sent only when it changed since the receiver last got it.
+        # The map goes along when it changed since we last sent it to the
+        # receiver, or while the receiver has not confirmed that packet (the
+        # stamp it says it holds from us): after a lost packet it would
+        # otherwise lack our map until ours changes (soak, cave 30: a
+        # messenger's map never reached the operator).  A map it already
+        # holds costs it nothing (MapKnowledge.merge).
         version = self.knowledge.version
-        send_map = self.sent_version.get(to) != version
-        if to:
-            self.sent_version[to] = version
+        last = self.map_sent.get(to)
+        send_map = last is None or last[0] != version or self.partner_heard.get(to, -1.0) < last[1]
+        if to and send_map:
+            self.map_sent[to] = (version, self.now)
         return DataExchange(sender=self.name, stamp_s=self.now,
                             map=self.knowledge.snapshot() if send_map else None,
                             states=tuple(states[k] for k in sorted(states)),
