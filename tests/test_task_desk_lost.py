@@ -283,18 +283,25 @@ def test_a_waiting_robot_the_ring_still_lists_is_not_inserted_twice():
     assert op.desk.ring[:2] == ["robot_1", "robot_3"] and op.desk.waiting == []
 
 
-def first_relay_holds(op: FlyKitesOperator, rec, from_s: float, to_s: float, task_robot_news_s=None) -> None:
-    """robot_3 (the first relay, anchor (2.5, 2.5)) reports itself at its
-    anchor every 30 s from ``from_s`` to ``to_s``; with ``task_robot_news_s``
-    its data also carry news of i_k that old (linked robots exchange data)."""
+def holds_anchor(op: FlyKitesOperator, member: str, anchor, from_s: float, to_s: float, news=()) -> None:
+    """``member`` reports itself at ``anchor`` every 30 s from ``from_s`` to
+    ``to_s``; its data also carry each ``(name, point, age_s, mode)`` of
+    ``news``: a state of ``name`` that much older (linked robots exchange data)."""
     t = from_s
     while t <= to_s:
         op.now = t
-        op.states["robot_3"] = RobotState("robot_3", (2.5, 2.5), t, "relay", (), "", "")
-        if task_robot_news_s is not None:
-            op.states["robot_2"] = RobotState("robot_2", (3.0, 3.0), t - task_robot_news_s, "task", (), "", "")
+        op.states[member] = RobotState(member, anchor, t, "relay", (), "", "")
+        for name, point, age_s, mode in news:
+            op.states[name] = RobotState(name, point, t - age_s, mode, (), "", "")
         op.desk._replan_broken()
         t += 30.0
+
+
+def first_relay_holds(op: FlyKitesOperator, rec, from_s: float, to_s: float, task_robot_news_s=None) -> None:
+    """robot_3 (the first relay, anchor (2.5, 2.5)) holds its anchor; with
+    ``task_robot_news_s`` its data carry news of i_k that old."""
+    news = () if task_robot_news_s is None else (("robot_2", (3.0, 3.0), task_robot_news_s, "task"),)
+    holds_anchor(op, "robot_3", (2.5, 2.5), from_s, to_s, news)
 
 
 def test_a_task_robot_gone_from_p_k_while_its_first_relay_holds_the_anchor_is_presumed_lost():
@@ -452,18 +459,12 @@ def two_relay_chain_at_10s():
 
 
 def down_neighbour_holds(op: FlyKitesOperator, from_s: float, to_s: float, relay_news_s=None) -> None:
-    """robot_4 reports itself at its anchor every 30 s from ``from_s`` to
-    ``to_s``; with ``relay_news_s`` its data also carry news of robot_3 that
-    old, and of i_k (robot_2, at p_k) through robot_3, 30 s older still."""
-    t = from_s
-    while t <= to_s:
-        op.now = t
-        op.states["robot_4"] = RobotState("robot_4", (1.8, 1.8), t, "relay", (), "", "")
-        if relay_news_s is not None:
-            op.states["robot_3"] = RobotState("robot_3", (2.5, 2.5), t - relay_news_s, "relay", (), "", "")
-            op.states["robot_2"] = RobotState("robot_2", (3.0, 3.0), t - relay_news_s - 30.0, "task", (), "", "")
-        op.desk._replan_broken()
-        t += 30.0
+    """robot_4 holds its anchor (1.8, 1.8); with ``relay_news_s`` its data
+    carry news of robot_3 that old, and of i_k (robot_2, at p_k) through
+    robot_3, 30 s older still."""
+    news = () if relay_news_s is None else (("robot_3", (2.5, 2.5), relay_news_s, "relay"),
+                                            ("robot_2", (3.0, 3.0), relay_news_s + 30.0, "task"))
+    holds_anchor(op, "robot_4", (1.8, 1.8), from_s, to_s, news)
 
 
 def test_a_dead_relay_whose_down_neighbour_holds_its_anchor_is_presumed_lost_before_16_t_h():
