@@ -283,14 +283,15 @@ def test_a_waiting_robot_the_ring_still_lists_is_not_inserted_twice():
     assert op.desk.ring[:2] == ["robot_1", "robot_3"] and op.desk.waiting == []
 
 
-def holds_anchor(op: FlyKitesOperator, member: str, anchor, from_s: float, to_s: float, news=()) -> None:
-    """``member`` reports itself at ``anchor`` every 30 s from ``from_s`` to
-    ``to_s``; its data also carry each ``(name, point, age_s, mode)`` of
-    ``news``: a state of ``name`` that much older (linked robots exchange data)."""
+def holds_anchor(op: FlyKitesOperator, member: str, point, from_s: float, to_s: float, news=()) -> None:
+    """``member`` reports itself in relay mode at ``point`` (its anchor, or
+    not) every 30 s from ``from_s`` to ``to_s``; its data also carry each
+    ``(name, point, age_s, mode)`` of ``news``: a state of ``name`` that much
+    older (linked robots exchange data)."""
     t = from_s
     while t <= to_s:
         op.now = t
-        op.states[member] = RobotState(member, anchor, t, "relay", (), "", "")
+        op.states[member] = RobotState(member, point, t, "relay", (), "", "")
         for name, point, age_s, mode in news:
             op.states[name] = RobotState(name, point, t - age_s, mode, (), "", "")
         op.desk._replan_broken()
@@ -493,10 +494,6 @@ def test_a_relay_its_down_neighbour_hears_of_is_not_presumed_lost():
 def test_a_relay_whose_down_neighbour_is_not_at_its_anchor_waits_for_the_16_t_h_limit():
     op, rec = two_relay_chain_at_10s()
     t_h = op.config.return_latency_s
-    t = 40.0
-    while t < 10.0 + 16.0 * t_h - 30.0:             # robot_4 heard of, but away from its anchor
-        op.now = t
-        op.states["robot_4"] = RobotState("robot_4", (5.0, 1.0), t, "relay", (), "", "")
-        op.desk._replan_broken()
-        t += 30.0
+    # robot_4 heard of every 30 s until just before the 16 T_h limit, but away from its anchor
+    holds_anchor(op, "robot_4", (5.0, 1.0), 40.0, 10.0 + 16.0 * t_h - 60.0)
     assert rec.status == "assigned" and "robot_3" not in op.desk.lost_robots()
