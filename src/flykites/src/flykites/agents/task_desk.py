@@ -620,6 +620,12 @@ class TaskDesk:
             ev = min(meets, key=lambda e: e.time_s)
         order = [messenger] + waiting + [succ]
         tid = self.ring_changes[waiting[0]].task_id if waiting[0] in self.ring_changes else -1
+        # In a ring of two the one meeting of messenger and successor is also
+        # the successor's link back to the messenger, which the new ring keeps
+        # (succ -> messenger): both keep it, or the decision of a chain
+        # could no longer travel that way (soak, cave 4: a relay never
+        # learnt its role from its predecessor and searched for 1150 s).
+        two_ring = succ != messenger and ring_neighbours(self.ring, messenger)[0] == succ
         for k, name in enumerate(order):
             pred = order[k - 1] if k > 0 else ""
             nxt = order[k + 1] if k + 1 < len(order) else ""
@@ -629,7 +635,7 @@ class TaskDesk:
             if k + 1 < len(order):
                 events.append(PlanEvent("meet", nxt, ev.point, ev.time_s))
             if name == messenger and k == 0:
-                drop = "*" if succ == messenger else succ
+                drop = "*" if succ == messenger else ("" if two_ring else succ)
                 self._change(RingChange(name, now, succ=nxt, pred=order[-2] if succ == messenger else "",
                                         drop_partner=drop,
                                         events=tuple(events) + ((PlanEvent("meet", order[-2], ev.point, ev.time_s),)
@@ -637,8 +643,8 @@ class TaskDesk:
             elif name == succ and succ == messenger:
                 continue
             elif name == succ:
-                self._change(RingChange(name, now, pred=pred, drop_partner=messenger, events=tuple(events),
-                                        task_id=tid))
+                self._change(RingChange(name, now, pred=pred, drop_partner="" if two_ring else messenger,
+                                        events=tuple(events), task_id=tid))
             else:
                 self._change(RingChange(name, now, pred=pred, succ=nxt, drop_partner="*", events=tuple(events),
                                         task_id=tid))
@@ -1261,11 +1267,17 @@ class TaskDesk:
                                       events=tuple(by_robot.get(name, ())), task_id=rec.task_id))
         j_star, j_next = plan.j_star, plan.j_next
         first, last = plan.order[0], plan.order[-1]
+        # Dropping j_next's meetings drops c_{j*+1}; in a ring of two it
+        # would drop the trigger c_{j*} too, which stays the link j_next ->
+        # j_star of the new ring: both keep it (see insert_waiting).
+        kept = plan.trigger if len(self.ring) == 2 and plan.trigger is not None else None
+        star_keep = (PlanEvent("meet", j_next, tuple(kept.point), kept.time_s),) if kept is not None else ()
+        next_keep = (PlanEvent("meet", j_star, tuple(kept.point), kept.time_s),) if kept is not None else ()
         changes.append(RingChange(j_star, now, succ=first, drop_partner=j_next,
-                                  events=tuple(e for e in by_robot.get(j_star, ()) if e.partner == first),
+                                  events=star_keep + tuple(e for e in by_robot.get(j_star, ()) if e.partner == first),
                                   task_id=rec.task_id))
         changes.append(RingChange(j_next, now, pred=last, drop_partner=j_star,
-                                  events=tuple(e for e in by_robot.get(j_next, ()) if e.partner == last),
+                                  events=next_keep + tuple(e for e in by_robot.get(j_next, ()) if e.partner == last),
                                   task_id=rec.task_id))
         self.ring = list(new_ring)
         self.waiting = [n for n in self.waiting if n not in self.ring]

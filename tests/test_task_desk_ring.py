@@ -1,0 +1,90 @@
+"""Robots put back into a spread ring of two (III-C2): every link of the new
+ring keeps a meeting at both ends, so a decision can still travel along it."""
+
+from flykites.agents.interface import MissionSetup
+from flykites.agents.operator import FlyKitesOperator
+from flykites.agents.packets import PlanEvent, RelayAssignment, RobotState
+from flykites.agents.robot import FlyKitesRobot
+from flykites.agents.task_desk import TaskRecord
+from flykites.config import Config
+
+ROBOTS = ("robot_1", "robot_2", "robot_3")
+MEETING = (3.0, 1.0)
+
+
+def corridor_operator() -> FlyKitesOperator:
+    """The operator at (1, 1) in a 12 m x 2 m corridor, all known free, at 100 s."""
+    setup = MissionSetup(grid_shape=(20, 120), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS,
+                         start=(1.0, 1.0))
+    op = FlyKitesOperator(setup, Config(), script={})
+    op.knowledge.data[:, :] = 0
+    op.knowledge.data[[0, -1], :] = 100
+    op.now = 100.0
+    return op
+
+
+def ring_of_two(op: FlyKitesOperator, mode_1: str = "spread") -> None:
+    """robot_1 and robot_2 are the whole ring; their one meeting is at 200 s."""
+    for name, other, mode in (("robot_1", "robot_2", mode_1), ("robot_2", "robot_1", "spread")):
+        meet = (PlanEvent("meet", other, MEETING, 200.0),)
+        op.states[name] = RobotState(name, (2.0, 1.0), op.now, mode, meet, other, other)
+    op.desk.ring = ["robot_1", "robot_2"]
+
+
+def robots_after_the_changes(op: FlyKitesOperator) -> "dict[str, FlyKitesRobot]":
+    """Each robot as it stood in the operator's states, with the desk's ring change applied."""
+    setup = op.setup
+    out = {}
+    for name in ROBOTS:
+        r = FlyKitesRobot(name, setup, Config())
+        st = op.states.get(name)
+        if st is not None:
+            r.pred, r.succ, r.plan = st.pred, st.succ, list(st.plan)
+        r.now = op.now
+        if name in op.desk.ring_changes:
+            r._apply_ring_change(op.desk.ring_changes[name])
+        out[name] = r
+    return out
+
+
+def unmet_links(robots: "dict[str, FlyKitesRobot]", ring) -> "list[tuple[str, str]]":
+    """Links a -> b of ``ring`` whose ends do not both hold a meeting with the other."""
+    missing = []
+    for k, a in enumerate(ring):
+        b = ring[(k + 1) % len(ring)]
+        assert robots[a].succ == b and robots[b].pred == a, (a, b, robots[a].succ, robots[b].pred)
+        if robots[a]._event_with(b) is None or robots[b]._event_with(a) is None:
+            missing.append((a, b))
+    return missing
+
+
+def test_a_robot_waiting_at_the_operator_joins_a_ring_of_two_and_every_link_keeps_its_meeting():
+    """The messenger robot_1 brings robot_3 (waiting here) into the ring
+    robot_1 <-> robot_2.  The meeting of the two was both links of the old
+    ring; it stays the link robot_2 -> robot_1 of the new one (soak, cave 4:
+    with it dropped, a relay never learnt its role from its predecessor)."""
+    op = corridor_operator()
+    ring_of_two(op, mode_1="messenger")
+    op.states["robot_3"] = RobotState("robot_3", (1.0, 1.0), op.now, "spread", (), "", "")
+    op.desk.waiting = ["robot_3"]
+    op.desk.insert_waiting("robot_1")
+    assert op.desk.ring == ["robot_1", "robot_3", "robot_2"]
+    robots = robots_after_the_changes(op)
+    assert unmet_links(robots, op.desk.ring) == []
+    assert robots["robot_2"]._event_with("robot_1").time_s == 200.0
+
+
+def test_a_relay_released_into_a_ring_of_two_leaves_every_link_with_its_meeting():
+    """A chain ends; its relay robot_3 (anchor at the ring's meeting point)
+    goes back into the ring robot_1 <-> robot_2 by eq. 8.  The meeting it
+    joins (c_j*) stays the link between the two old members."""
+    op = corridor_operator()
+    ring_of_two(op)
+    rec = TaskRecord(7, (10.0, 1.0), "robot_1", priority=1.0, duration_s=30.0)
+    rec.roles = {"robot_3": RelayAssignment(7, "robot_3", MEETING, 1, ("robot_1", "robot_3"), 50.0)}
+    op.desk.tasks[7] = rec
+    changes = op.desk._reinsert(rec, ["robot_3"])
+    assert changes and any(e.kind == "reinsertion" for e in op.log.drain())
+    assert sorted(op.desk.ring) == sorted(ROBOTS)
+    robots = robots_after_the_changes(op)
+    assert unmet_links(robots, op.desk.ring) == []
