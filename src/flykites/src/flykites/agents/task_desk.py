@@ -1267,10 +1267,10 @@ class TaskDesk:
                                       events=tuple(by_robot.get(name, ())), task_id=rec.task_id))
         j_star, j_next = plan.j_star, plan.j_next
         first, last = plan.order[0], plan.order[-1]
-        # Dropping j_next's meetings drops c_{j*+1}; in a ring of two it
-        # would drop the trigger c_{j*} too, which stays the link j_next ->
-        # j_star of the new ring: both keep it (see insert_waiting).
-        kept = plan.trigger if len(self.ring) == 2 and plan.trigger is not None else None
+        # Dropping j_next's meetings drops c_{j*+1}; in a ring of two the
+        # trigger c_{j*} is a meeting with j_next too, and it stays the link
+        # j_next -> j_star of the new ring: both keep it (see insert_waiting).
+        kept = plan.trigger if plan.trigger is not None and plan.trigger.pred == j_next else None
         star_keep = (PlanEvent("meet", j_next, tuple(kept.point), kept.time_s),) if kept is not None else ()
         next_keep = (PlanEvent("meet", j_star, tuple(kept.point), kept.time_s),) if kept is not None else ()
         changes.append(RingChange(j_star, now, succ=first, drop_partner=j_next,
