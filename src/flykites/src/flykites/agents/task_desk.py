@@ -624,7 +624,7 @@ class TaskDesk:
         # the successor's link back to the messenger, which the new ring keeps
         # (succ -> messenger): both keep it, or the decision of a chain
         # could no longer travel that way (soak, cave 4: a relay never
-        # learnt its role from its predecessor and searched for 1150 s).
+        # learnt its role from its predecessor, 1147 s after the assignment).
         two_ring = succ != messenger and ring_neighbours(self.ring, messenger)[0] == succ
         for k, name in enumerate(order):
             pred = order[k - 1] if k > 0 else ""
