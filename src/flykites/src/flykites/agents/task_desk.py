@@ -1271,14 +1271,16 @@ class TaskDesk:
         # trigger c_{j*} is a meeting with j_next too, and it stays the link
         # j_next -> j_star of the new ring: both keep it (see insert_waiting).
         kept = plan.trigger if plan.trigger is not None and plan.trigger.pred == j_next else None
-        star_keep = (PlanEvent("meet", j_next, tuple(kept.point), kept.time_s),) if kept is not None else ()
-        next_keep = (PlanEvent("meet", j_star, tuple(kept.point), kept.time_s),) if kept is not None else ()
+
+        def keep_with(partner: str) -> Tuple[PlanEvent, ...]:
+            return (PlanEvent("meet", partner, tuple(kept.point), kept.time_s),) if kept is not None else ()
+
+        star_events = tuple(e for e in by_robot.get(j_star, ()) if e.partner == first)
+        next_events = tuple(e for e in by_robot.get(j_next, ()) if e.partner == last)
         changes.append(RingChange(j_star, now, succ=first, drop_partner=j_next,
-                                  events=star_keep + tuple(e for e in by_robot.get(j_star, ()) if e.partner == first),
-                                  task_id=rec.task_id))
+                                  events=keep_with(j_next) + star_events, task_id=rec.task_id))
         changes.append(RingChange(j_next, now, pred=last, drop_partner=j_star,
-                                  events=next_keep + tuple(e for e in by_robot.get(j_next, ()) if e.partner == last),
-                                  task_id=rec.task_id))
+                                  events=keep_with(j_star) + next_events, task_id=rec.task_id))
         self.ring = list(new_ring)
         self.waiting = [n for n in self.waiting if n not in self.ring]
         for c in changes:
