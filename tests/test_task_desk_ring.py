@@ -1,5 +1,6 @@
-"""Robots put back into a spread ring of two (III-C2): every link of the new
-ring keeps a meeting at both ends, so a decision can still travel along it."""
+"""Ring changes of the transitions (III-C): after robots leave the spread ring
+for a chain, or come back into a ring of two, every link of the new ring
+keeps a meeting at both ends, so a decision can still travel along it."""
 
 from flykites.agents.interface import MissionSetup
 from flykites.agents.operator import FlyKitesOperator
@@ -12,9 +13,9 @@ ROBOTS = ("robot_1", "robot_2", "robot_3")
 MEETING = (3.0, 1.0)
 
 
-def corridor_operator() -> FlyKitesOperator:
+def corridor_operator(robots=ROBOTS) -> FlyKitesOperator:
     """The operator at (1, 1) in a 12 m x 2 m corridor, all known free, at 100 s."""
-    setup = MissionSetup(grid_shape=(20, 120), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS,
+    setup = MissionSetup(grid_shape=(20, 120), resolution=0.1, origin=(0.0, 0.0), robots=tuple(robots),
                          start=(1.0, 1.0))
     op = FlyKitesOperator(setup, Config(), script={})
     op.knowledge.data[:, :] = 0
@@ -35,7 +36,7 @@ def robots_after_the_changes(op: FlyKitesOperator) -> "dict[str, FlyKitesRobot]"
     """Each robot as it stood in the operator's states, with the desk's ring change applied."""
     setup = op.setup
     out = {}
-    for name in ROBOTS:
+    for name in setup.robots:
         r = FlyKitesRobot(name, setup, Config())
         st = op.states.get(name)
         if st is not None:
@@ -88,3 +89,28 @@ def test_a_relay_released_into_a_ring_of_two_leaves_every_link_with_its_meeting(
     assert sorted(op.desk.ring) == sorted(ROBOTS)
     robots = robots_after_the_changes(op)
     assert unmet_links(robots, op.desk.ring) == []
+
+
+def test_a_robot_whose_two_neighbours_both_leave_for_a_chain_is_linked_on_both_sides():
+    """Ring 1-2-3-4-5; robot_2 and robot_4 leave (say a relay and the task
+    robot of one chain).  robot_3 loses both neighbours: it must take
+    robot_1 as predecessor and robot_5 as successor, with a meeting with
+    each and none with a robot that left.  (Its two changes used to
+    replace each other: it kept the leaving robot_2 as predecessor and
+    its meeting with it.)"""
+    names = tuple(f"robot_{i}" for i in range(1, 6))
+    op = corridor_operator(names)
+    ring = list(names)
+    for k, name in enumerate(ring):
+        pred, succ = ring[k - 1], ring[(k + 1) % len(ring)]
+        # each pair meets once, at 150 + 10 k s on its link
+        plan = (PlanEvent("meet", pred, (2.0, 1.0), 150.0 + 10.0 * ((k - 1) % 5)),
+                PlanEvent("meet", succ, (2.0, 1.0), 150.0 + 10.0 * k))
+        op.states[name] = RobotState(name, (2.0, 1.0), op.now, "spread", plan, pred, succ)
+    op.desk.ring = list(ring)
+    op.desk._repair_ring(["robot_2", "robot_4"], task_id=7)
+    assert op.desk.ring == ["robot_1", "robot_3", "robot_5"]
+    robots = robots_after_the_changes(op)
+    assert unmet_links(robots, op.desk.ring) == []
+    for name in op.desk.ring:
+        assert {e.partner for e in robots[name].plan if e.kind == "meet"} <= set(op.desk.ring) - {name}, name

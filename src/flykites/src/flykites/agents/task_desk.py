@@ -1067,6 +1067,21 @@ class TaskDesk:
         ring = self.ring
         remaining = repair_ring(ring, leaving)
         now = self.op.now
+        changes: Dict[str, RingChange] = {}
+
+        def add(change: RingChange) -> None:
+            # A robot whose two neighbours both leave (in two blocks) gets
+            # a change for each side: merge them, or the second one would
+            # replace the first and leave it linked to a leaving robot on
+            # that side, keeping its meeting with it.
+            old = changes.get(change.robot)
+            if old is not None:
+                events = old.events + tuple(e for e in change.events
+                                            if all(e.partner != o.partner for o in old.events))
+                change = RingChange(change.robot, now, pred=change.pred or old.pred, succ=change.succ or old.succ,
+                                    drop_partner="*", events=events, task_id=task_id)
+            changes[change.robot] = change
+
         if len(remaining) >= 2:
             for k, name in enumerate(ring):
                 if name in leaving:
@@ -1083,10 +1098,10 @@ class TaskDesk:
                 t, p = self._meeting_between(name, first)
                 ev_pred = PlanEvent("meet", succ, p, t)
                 ev_succ = PlanEvent("meet", name, p, t)
-                self._change(RingChange(name, now, succ=succ, drop_partner=first, events=(ev_pred,),
-                                        task_id=task_id))
-                self._change(RingChange(succ, now, pred=name, drop_partner=last, events=(ev_succ,),
-                                        task_id=task_id))
+                add(RingChange(name, now, succ=succ, drop_partner=first, events=(ev_pred,), task_id=task_id))
+                add(RingChange(succ, now, pred=name, drop_partner=last, events=(ev_succ,), task_id=task_id))
+        for change in changes.values():
+            self._change(change)
         self.ring = remaining
 
     def _meeting_between(self, a: str, b: str) -> Tuple[float, Point]:
