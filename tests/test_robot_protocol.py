@@ -746,3 +746,76 @@ def test_after_a_short_walk_a_robot_looks_where_the_operator_stood_before_newer_
     assert r.operator.target == target              # the first miss: wait here
     r._search_operator()
     assert r.operator.target == (stood if first == "stood" else (60.0, 40.0))
+
+
+def _replan_setup(name: str):
+    """``name`` standing at its anchor (1.0, 1.0) of task 4's chain robot_7 (task
+    robot), robot_3, robot_5 (next to the operator), and the operator's re-plan
+    notice that moves both relays to (1.5, 1.5)."""
+    from flykites.agents.interface import Pose
+    from flykites.agents.packets import ChainNotice, RelayAssignment
+    chain = ("robot_7", "robot_3", "robot_5")
+    r = robot(name, "robot_2", "robot_4")
+    r.knowledge.data[:] = 0                              # all known free
+    r.here, r.now = (1.0, 1.0), 50.0
+    r._take_role(RelayAssignment(4, name, (1.0, 1.0), chain.index(name), chain, 40.0))
+    r._relay_move(SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(1.0, 1.0, 0.0), neighbours=frozenset()), [])
+    assert r.mode == "relay"
+    roles = tuple(RelayAssignment(4, n, (1.5, 1.5) if i else (1.0, 1.0), i, chain, 60.0) for i, n in enumerate(chain))
+    return r, ChainNotice(4, "replan", 60.0, (), roles)
+
+
+def _step(r, t: float, inbox=()):
+    from flykites.agents.interface import Observation, Pose
+    return r.step(Observation(time_s=t, pose=Pose(1.0, 1.0, 0.0), nav=NavStatus.IDLE, inbox=list(inbox)))
+
+
+@pytest.mark.parametrize("echoed", [True, False])
+def test_a_relay_given_a_new_anchor_holds_its_place_until_the_relay_below_echoes_the_replan(echoed):
+    """Leaving at once broke the link to the relay below before the notice got
+    through, and the chain below kept its old anchors (soak, emporium 37).  The
+    relay holds its place while it sends the notice down, and leaves once the
+    relay below echoes it, or after REPLAN_HOLD_S (the relay below may be dead)."""
+    from flykites.agents.interface import NavigateTo, Packet, Send
+    from flykites.agents.robot import REPLAN_HOLD_S
+    r, notice = _replan_setup("robot_5")
+
+    def sent_down(actions):
+        return any(isinstance(a, Send) and a.packet.dst == "robot_3" and a.packet.body == notice for a in actions)
+
+    def drives(actions):
+        return any(isinstance(a, NavigateTo) and a.goal == (1.5, 1.5) for a in actions)
+
+    actions = _step(r, 61.0, [Packet("operator", "robot_5", notice)])
+    assert r.role.anchor == (1.5, 1.5) and sent_down(actions) and not drives(actions)
+    for t in (62.0, 70.0, 61.0 + REPLAN_HOLD_S - 1.0):
+        actions = _step(r, t)
+        assert sent_down(actions) and not drives(actions)
+    if echoed:
+        actions = _step(r, 61.0 + REPLAN_HOLD_S - 0.5, [Packet("robot_3", "robot_5", notice)])
+    else:
+        actions = _step(r, 61.0 + REPLAN_HOLD_S + 0.5)
+    assert drives(actions)
+    assert not sent_down(_step(r, 61.0 + REPLAN_HOLD_S + 1.0))
+
+
+def test_a_relay_echoes_a_replan_to_the_relay_above_and_waits_for_the_one_below():
+    """The echo goes to the sender when that is our neighbour toward the
+    operator, also for a copy of a notice we already took; the same notice
+    from the robot below is its echo, and we leave for our new anchor."""
+    from flykites.agents.interface import NavigateTo, Packet, Send
+    r, notice = _replan_setup("robot_3")
+
+    def sends(actions, to):
+        return [a for a in actions if isinstance(a, Send) and a.packet.dst == to and a.packet.body == notice]
+
+    actions = _step(r, 61.0, [Packet("robot_5", "robot_3", notice)])
+    assert sends(actions, "robot_5") and sends(actions, "robot_7")     # the echo up, the notice down
+    assert r.role.anchor == (1.5, 1.5)
+    assert sends(_step(r, 61.5, [Packet("robot_5", "robot_3", notice)]), "robot_5")    # a copy
+    assert not sends(_step(r, 62.0, [Packet("robot_2", "robot_3", notice)]), "robot_2")   # not our chain
+    actions = _step(r, 62.5, [Packet("robot_7", "robot_3", notice)])
+    assert any(isinstance(a, NavigateTo) and a.goal == (1.5, 1.5) for a in actions)
+    assert not sends(actions, "robot_5")
+    actions = _step(r, 63.0)
+    assert not sends(actions, "robot_7") and not sends(actions, "robot_5")

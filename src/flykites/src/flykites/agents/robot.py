@@ -60,6 +60,12 @@ CHAIN_SILENT_T_H = 2.0
 CHAIN_STOOD_S = 20.0
 LINK_HOLE_S = 3.0         # a shorter gap in a link (flicker) does not end a run of contact
 HEARTBEAT_FRESH_S = 5.0   # a heartbeat forwarded this recently means the chain below stands
+# A relay given a new anchor by a re-plan notice holds its old place (where it
+# is linked to the relay below) until that relay echoes the notice back, for at
+# most this long: leaving at once broke the link before the notice got through,
+# and the chain below kept the old anchors for good (soak, emporium 37: a 385 s
+# stall).  Past the limit it leaves anyway (the relay below may be dead).
+REPLAN_HOLD_S = 30.0
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
@@ -160,6 +166,8 @@ class FlyKitesRobot:
         self.forward_notice: Optional[ChainNotice] = None
         self.forward_until = -math.inf
         self.forward_to = ""
+        self.hold_for = ""               # the relay below, until it echoes our re-plan notice
+        self.hold_until = -math.inf
         self.linger_until = -math.inf
 
     # ---------------------------------------------------------------- interface
@@ -333,7 +341,11 @@ class FlyKitesRobot:
             self._forward_ping(src, body, actions)
         elif isinstance(body, ChainNotice):
             if self.role is not None and body.task_id == self.role.task_id and body.status == "replan":
-                self._replanned(body)
+                if src == self.hold_for:
+                    self._replan_echoed()
+                else:
+                    self._replanned(body)
+                    self._echo_replan(src, body, actions)
             elif self.role is not None and body.task_id == self.role.task_id:
                 self._release(body)
             elif body.task_id in self.finished_tasks:
@@ -737,6 +749,7 @@ class FlyKitesRobot:
             self.ask_since_s = ra.stamp_s   # a re-plan of our own chain keeps the wait's start
         self.role = ra
         self.role_taken_s = self.now
+        self.hold_for, self.hold_until = "", -math.inf     # a re-plan sets it again (_replanned)
         self.mode = "transition"
         self.heading_to = None
         self.goals = []
@@ -869,6 +882,24 @@ class FlyKitesRobot:
             return
         self._take_role(mine)
         self._pass_down(notice, mine)
+        if mine.index >= 1:
+            self.hold_for = mine.chain[mine.index - 1]
+            self.hold_until = self.forward_until = self.now + REPLAN_HOLD_S
+
+    def _echo_replan(self, src: str, notice: ChainNotice, actions: List) -> None:
+        """Tell the relay above (``src``) that its re-plan ``notice`` reached us:
+        it holds its old place until then (REPLAN_HOLD_S)."""
+        role = self.role
+        if role is None or src == OPERATOR or src != self._up_neighbour(role):
+            return
+        if any(ra.robot == self.name and ra.stamp_s == role.stamp_s for ra in notice.relays):
+            actions.append(Send(Packet(self.name, src, notice)))
+
+    def _replan_echoed(self) -> None:
+        """The relay below holds the re-plan: go to our new anchor."""
+        self.hold_for = ""
+        self.hold_until = -math.inf
+        self.forward_until = min(self.forward_until, self.now)    # this step's copy is the last
 
     def _note_relay(self, ra: RelayAssignment) -> None:
         """Keep the newest relay assignment we know of for (task, robot)."""
@@ -945,6 +976,11 @@ class FlyKitesRobot:
         target = role.anchor
         if self.mode == "transition" and self._waited_out(self.role_taken_s):
             self._give_up_role()       # it never got to its place (blocked on our map)
+            return
+        if self.now < self.hold_until:
+            if self.driver.goal is not None:     # stay linked to the relay below (REPLAN_HOLD_S)
+                actions.append(Stop())
+                self.driver.goal = None
             return
         if distance(self.here, target) > 0.2:
             goal = self.driver.goal
