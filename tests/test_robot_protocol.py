@@ -77,6 +77,30 @@ def test_a_robot_that_misses_the_operator_twice_at_a_place_looks_for_it_elsewher
     assert r.operator.target == (15.0, 2.0)            # then the newest robot position
 
 
+def test_the_operators_own_word_ends_a_search_even_when_it_is_no_newer():
+    """A robot that found the operator while searching kept its guess (the
+    operator's news had the stamp the guess kept) and drove off to the
+    guessed place (soak, cave 40).  The operator's own data ends the guess; a
+    robot's copy of the same old news does not (it may send us back to a place
+    already searched)."""
+    from flykites.agents.packets import DataExchange, OperatorState
+    stale = OperatorState((1.0, 1.0), (6.0, 6.0), 100.0)
+    for sender in ("operator", "robot_5"):
+        r = robot("robot_3", "robot_2", "robot_4")
+        r.operator = r.operator_heard = stale
+        r.here = (6.0, 6.0)
+        r.states["robot_5"] = RobotState("robot_5", (15.0, 2.0), 300.0, "spread")
+        r._search_operator()
+        r._search_operator()
+        guess = r.operator
+        assert guess.target != stale.target and guess.stamp_s == 100.0
+        r._absorb(DataExchange(sender, 400.0, operator=stale))
+        assert (r.operator == stale) == (sender == "operator")
+        assert r.operator_heard == stale
+        if sender == "robot_5":
+            assert r.operator is guess
+
+
 def test_a_robot_that_searched_every_place_of_its_news_tries_one_new_place_per_round():
     """(Not the paper's.)  An orphan robot that only cycled through its stale
     news never found an operator that had walked after the fleet (cave,

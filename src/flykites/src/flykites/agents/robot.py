@@ -270,7 +270,12 @@ class FlyKitesRobot:
             del self.planned_returns[name]
         for news in data.tasks:
             self.tasks[news.task_id] = newer_task(self.tasks.get(news.task_id), news)
-        if data.operator is not None and data.operator.stamp_s > self.operator.stamp_s:
+        # The operator's own word ends a search even when it is no newer than
+        # the news our guess replaced (it had not moved since): two robots
+        # that found it kept their guess, a task's place, and drove there just
+        # before it planned a chain for them (soak, cave 40: 700 s late).
+        if data.operator is not None and (data.operator.stamp_s > self.operator.stamp_s or
+                                          data.sender == OPERATOR and self.operator is not self.operator_heard):
             self.operator = self.operator_heard = data.operator
         for news in data.tasks:
             if news.status in ("confirmed", "assigned", "active") and \
