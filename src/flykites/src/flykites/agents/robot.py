@@ -166,8 +166,7 @@ class FlyKitesRobot:
         self.forward_notice: Optional[ChainNotice] = None
         self.forward_until = -math.inf
         self.forward_to = ""
-        self.hold_for = ""               # the relay below, until it echoes our re-plan notice
-        self.hold_until = -math.inf
+        self.hold_until = -math.inf      # hold our place until the relay below (forward_to) echoes a re-plan
         self.linger_until = -math.inf
 
     # ---------------------------------------------------------------- interface
@@ -346,7 +345,7 @@ class FlyKitesRobot:
             self._forward_ping(src, body, actions)
         elif isinstance(body, ChainNotice):
             if self.role is not None and body.task_id == self.role.task_id and body.status == "replan":
-                if src == self.hold_for:
+                if self.now < self.hold_until and src == self.forward_to:
                     self._replan_echoed()
                 else:
                     self._replanned(body)
@@ -754,7 +753,7 @@ class FlyKitesRobot:
             self.ask_since_s = ra.stamp_s   # a re-plan of our own chain keeps the wait's start
         self.role = ra
         self.role_taken_s = self.now
-        self.hold_for, self.hold_until = "", -math.inf     # a re-plan sets it again (_replanned)
+        self.hold_until = -math.inf      # a re-plan sets it again (_replanned)
         self.mode = "transition"
         self.heading_to = None
         self.goals = []
@@ -887,8 +886,7 @@ class FlyKitesRobot:
             return
         self._take_role(mine)
         self._pass_down(notice, mine)
-        if mine.index >= 1:
-            self.hold_for = mine.chain[mine.index - 1]
+        if mine.index >= 1:              # _pass_down sends to the relay below: hold until it echoes
             self.hold_until = self.forward_until = self.now + REPLAN_HOLD_S
 
     def _echo_replan(self, src: str, notice: ChainNotice, actions: List) -> None:
@@ -902,7 +900,6 @@ class FlyKitesRobot:
 
     def _replan_echoed(self) -> None:
         """The relay below holds the re-plan: go to our new anchor."""
-        self.hold_for = ""
         self.hold_until = -math.inf
         self.forward_until = min(self.forward_until, self.now)    # this step's copy is the last
 
