@@ -843,3 +843,36 @@ def test_a_relay_echoes_a_replan_to_the_relay_above_and_waits_for_the_one_below(
     assert not sends(actions, "robot_5")
     actions = _step(r, 63.0)
     assert not sends(actions, "robot_7") and not sends(actions, "robot_5")
+
+
+@pytest.mark.parametrize("near_m, open_task, goes_near", [(20.0, False, True), (0.0, False, False),
+                                                          (20.0, True, False)])
+def test_a_frontier_found_near_on_the_way_comes_before_the_allotted_far_one(near_m, open_task, goes_near):
+    """Not in the paper (config near_frontier_m): between meetings a robot
+    takes a frontier this near (by way) before the one its meeting plan
+    allotted it, when its next event still fits; left for later, such a
+    frontier was often far from every later plan (cave, spread only: a dead
+    end's mouth seen mid-route was reached 980 s later).  With a task open
+    (or the option off) it keeps to its allotted goal."""
+    from flykites.agents.interface import NavigateTo
+    from flykites.agents.packets import PlanEvent
+    r = robot("robot_4", "robot_3", "robot_5", cells=300, config=Config(near_frontier_m=near_m))
+    r.knowledge.data[:] = -1
+    r.knowledge.data[138:162, 30:270] = 100                    # walls of a corridor 3-27 m long ...
+    r.knowledge.data[140:160, 30:270] = 0                      # ... known free, open at both ends
+    r.here, r.now = (5.0, 15.0), 500.0
+    frontiers = r.knowledge.frontiers(r.now)
+    west = min(frontiers, key=lambda f: f.goal[0])
+    east = max(frontiers, key=lambda f: f.goal[0])
+    assert west.goal[0] < 4.0 and east.goal[0] > 26.0
+    r.goals = [tuple(east.goal)]                               # the meeting plan allotted the far end
+    if open_task:
+        r.tasks[1] = TaskNews(1, (20.0, 15.0), "robot_8", 1.0, status="confirmed")
+    ev = PlanEvent("meet", "robot_5", (15.0, 15.0), r.now + 300.0)
+    r.plan = [ev]
+    actions = []
+    r._explore(ev, actions)
+    goals = [a.goal for a in actions if isinstance(a, NavigateTo)]
+    assert goals, "the robot should drive to a frontier"
+    assert (math.dist(goals[0], west.goal) < 0.5) == goes_near
+    assert (math.dist(goals[0], east.goal) < 0.5) == (not goes_near)

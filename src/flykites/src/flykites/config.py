@@ -54,6 +54,9 @@ class Config:
                                          # operator if that fits (not in the paper; off: see README)
     home_when_explored: bool = True      # a robot whose own map has no frontier left drops its ring
                                          # meetings and goes home (not in the paper; see README)
+    near_frontier_m: float = 20.0        # between meetings, a frontier this near (by way) comes before the
+                                         # allotted ones when the next event still fits (not in the paper;
+                                         # 0: allotted first; see README)
     task_news_goes_home: bool = True     # a pair holding news of a task the operator has not heard of
                                          # sends its messenger at once (not in the paper; see README)
     meeting_wait_s: float = 40.0         # wait limit for a partner that does not show up
@@ -77,7 +80,7 @@ class Config:
         """Check ranges; raise :class:`InputError` naming the field (and line)."""
         positive = [f.name for f in fields(self)
                     if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction",
-                                      "messenger_slack_s")
+                                      "messenger_slack_s", "near_frontier_m")
                     and f.type not in ("bool", bool)]
         for name in positive:
             value = getattr(self, name)
@@ -94,6 +97,9 @@ class Config:
         if not self.messenger_slack_s >= 0.0:
             raise InputError(source, "must be >= 0", field="messenger_slack_s",
                              line=line_of(lines or {}, ("messenger_slack_s",)) if lines else None)
+        if not self.near_frontier_m >= 0.0:
+            raise InputError(source, "must be >= 0 (0: off)", field="near_frontier_m",
+                             line=line_of(lines or {}, ("near_frontier_m",)) if lines else None)
         if self.nav_slack < 1.0:
             raise InputError(source, "must be >= 1", field="nav_slack",
                              line=line_of(lines or {}, ("nav_slack",)) if lines else None)
