@@ -54,9 +54,9 @@ class Config:
                                          # operator if that fits (not in the paper; off: see README)
     home_when_explored: bool = True      # a robot whose own map has no frontier left drops its ring
                                          # meetings and goes home (not in the paper; see README)
-    near_frontier_m: float = 20.0        # between meetings, a frontier this near (by way) comes before the
-                                         # allotted ones when the next event still fits (not in the paper;
-                                         # 0: allotted first; see README)
+    near_frontier_m: float = 0.0         # between meetings, a frontier this near (by way) comes before the
+                                         # allotted ones while no task is open and the next event still
+                                         # fits (not in the paper; 0: off; 20 helps spread mode only, see README)
     task_news_goes_home: bool = True     # a pair holding news of a task the operator has not heard of
                                          # sends its messenger at once (not in the paper; see README)
     meeting_wait_s: float = 40.0         # wait limit for a partner that does not show up

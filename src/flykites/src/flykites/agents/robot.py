@@ -1250,8 +1250,9 @@ class FlyKitesRobot:
         self.goals = live
         candidates: List[Tuple[float, Point]] = []
         any_reachable = False       # a frontier we can reach on our map, in time or not
-        # No role and no task open that we know of: chains are planned from
-        # where the plans put us, so with tasks open we keep to ours.
+        # near_frontier_m acts only with no role and no task open that we
+        # know of: with it on while tasks were open, chains formed later
+        # (emporium, ten seeds: transition median 203.7 -> 373.1 s).
         calm = self.role is None and all(n.status in ("done", "unservable", "rejected") for n in self.tasks.values())
         if frontiers:
             pts = np.array([f.goal for f in frontiers], dtype=float)
@@ -1266,11 +1267,11 @@ class FlyKitesRobot:
                 if any(distance(f.goal, a) < 2.0 for a in self.avoid):
                     continue
                 allotted = any(distance(f.goal, g) < 1.5 for g in live)
-                # A frontier found on the way, this near, goes first: left
-                # for later it is often far from every robot's later plans
-                # (cave, spread only: a dead end's mouth, seen mid-route,
-                # was reached 980 s later, and the operator's 99 % waited
-                # for it).  Not in the paper (config near_frontier_m).
+                # Not in the paper (config near_frontier_m, off by default):
+                # a frontier found on the way, this near, goes first; left
+                # for later it is often far from every later plan (cave,
+                # spread only: a dead end's mouth seen mid-route was reached
+                # 980 s later, and the operator's 99 % waited for it).
                 near = calm and d_here[k] <= self.config.near_frontier_m and self.config.near_frontier_m > 0
                 score = d_here[k] / speed - (f.gain + 1.0) * 0.05 - (1000.0 if allotted or near else 0.0)
                 candidates.append((score, tuple(f.goal)))
