@@ -8,7 +8,7 @@ share, the median and range over the seeds of the first time at or above
 it (seconds), and the median lag of the operator's 99 % behind the fleet's
 in the same run: where the last percent of the operator time goes.
 
-Usage: .venv/bin/python bench/coverage_milestones.py WORLD [--seeds 10]
+Usage: .venv/bin/python bench/coverage_milestones.py WORLD [--seeds 10] [--first 0] [--config YAML]
 """
 
 import argparse
@@ -18,7 +18,7 @@ from typing import Dict, Optional, Sequence
 
 import numpy as np
 
-from flykites.config import Config
+from flykites.config import Config, load_config
 from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
 
@@ -33,9 +33,10 @@ def first_time(times_s: np.ndarray, coverage: np.ndarray, share: float) -> Optio
     return float(np.asarray(times_s)[hits[0]]) if len(hits) else None
 
 
-def milestones(world_path: str, seed: int, shares: Sequence[float] = SHARES) -> Dict[str, Dict[float, Optional[float]]]:
+def milestones(world_path: str, seed: int, shares: Sequence[float] = SHARES,
+               config: Optional[Config] = None) -> Dict[str, Dict[float, Optional[float]]]:
     """{"operator": {share: time_s}, "fleet": {...}} of one spread-only mission."""
-    result = run_mission(load_world(world_path), "flykites", 8, seed, Config(), tasks=[])
+    result = run_mission(load_world(world_path), "flykites", 8, seed, config or Config(), tasks=[])
     trace = result.trace
     return {who: {share: first_time(trace.coverage_t, curve, share) for share in shares}
             for who, curve in (("operator", trace.operator_cov), ("fleet", trace.fleet_cov))}
@@ -45,10 +46,13 @@ def main(argv: Sequence[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("world")
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--first", type=int, default=0, help="first seed")
+    ap.add_argument("--config", default=None, help="YAML parameter file (default: built-in defaults)")
     args = ap.parse_args(argv)
+    config = load_config(args.config) if args.config else Config()
     runs = []
-    for seed in range(args.seeds):
-        runs.append(milestones(args.world, seed))
+    for seed in range(args.first, args.first + args.seeds):
+        runs.append(milestones(args.world, seed, config=config))
         print(f"seed {seed}: operator " + ", ".join(f"{s:.0%} {runs[-1]['operator'][s]}" for s in SHARES),
               file=sys.stderr)
     print("| share | operator median [s] | operator range [s] | fleet median [s] |")
