@@ -1253,7 +1253,9 @@ class FlyKitesRobot:
         # near_frontier_m acts only with no role and no task open that we
         # know of: with it on while tasks were open, chains formed later
         # (emporium, ten seeds: transition median 203.7 -> 373.1 s).
-        calm = self.role is None and all(n.status in ("done", "unservable", "rejected") for n in self.tasks.values())
+        near_m = self.config.near_frontier_m
+        calm = near_m > 0 and self.role is None and \
+            all(n.status in ("done", "unservable", "rejected") for n in self.tasks.values())
         if frontiers:
             pts = np.array([f.goal for f in frontiers], dtype=float)
             d_here = here_field.distances_to(pts)
@@ -1272,7 +1274,7 @@ class FlyKitesRobot:
                 # for later it is often far from every later plan (cave,
                 # spread only: a dead end's mouth seen mid-route was reached
                 # 980 s later, and the operator's 99 % waited for it).
-                near = calm and d_here[k] <= self.config.near_frontier_m and self.config.near_frontier_m > 0
+                near = calm and d_here[k] <= near_m
                 score = d_here[k] / speed - (f.gain + 1.0) * 0.05 - (1000.0 if allotted or near else 0.0)
                 candidates.append((score, tuple(f.goal)))
         candidates.sort()
