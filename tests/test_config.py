@@ -21,6 +21,7 @@ def test_shipped_config_equals_defaults():
     ("dt_s: fast\n", 1, "dt_s"),
     ("meeting_solver: greedy\n", 1, "meeting_solver"),
     ("dt_s: 0.5\nrelax_for_far_frontiers: 1\n", 2, "relax_for_far_frontiers"),
+    ("dt_s: 0.5\nnear_frontier_m: -5\n", 2, "near_frontier_m"),
 ])
 def test_bad_values_name_file_line_and_field(tmp_path, text, line, field):
     path = tmp_path / "bad.yaml"
@@ -41,3 +42,10 @@ def test_truncated_yaml_is_an_input_error(tmp_path):
 def test_a_switch_may_be_off():
     """Boolean parameters are not ranges: false is a valid value."""
     assert Config(relax_for_far_frontiers=False).validate().relax_for_far_frontiers is False
+
+
+def test_the_near_frontier_option_may_be_off_and_its_example_file_turns_it_on():
+    """near_frontier_m: 0 is "off", not an empty range; config/near_frontiers.yaml sets 20 m."""
+    assert Config(near_frontier_m=0.0).validate().near_frontier_m == 0.0
+    on = load_config(str(REPO / "config" / "near_frontiers.yaml"))
+    assert on.near_frontier_m == 20.0 and on.replace(near_frontier_m=0.0) == Config()
