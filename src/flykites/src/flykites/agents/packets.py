@@ -42,6 +42,8 @@ class RobotState:
     pred: str = ""                     # ring predecessor and successor (they change in transitions)
     succ: str = ""
 
+CLOSED_STATUSES = ("done", "rejected", "unservable")   # a TaskNews status after which nothing more happens
+
 
 @dataclass(frozen=True)
 class TaskNews:
@@ -177,6 +179,6 @@ def as_pairs(values: Dict[str, float]) -> Tuple[Tuple[str, float], ...]:
     return tuple(sorted(values.items()))
 
 
-__all__ = ["PlanEvent", "RobotState", "TaskNews", "OperatorState", "RelayAssignment",
+__all__ = ["CLOSED_STATUSES", "PlanEvent", "RobotState", "TaskNews", "OperatorState", "RelayAssignment",
            "RingChange", "ChainPing", "ChainNotice",
            "DataExchange", "MeetingAgreement", "returns_dict", "as_pairs"]

@@ -29,8 +29,8 @@ from ..nav import GraphPool
 from ..spread.coordination import EXCHANGE_S, next_meeting
 from .base import AT_POINT_M, Driver, EventLog, MapKnowledge, ScannedGoals, distance
 from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
-from .packets import (ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState, PlanEvent,
-                      RelayAssignment, RingChange, RobotState, TaskNews, as_pairs)
+from .packets import (CLOSED_STATUSES, ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState,
+                      PlanEvent, RelayAssignment, RingChange, RobotState, TaskNews, as_pairs)
 
 Point = Tuple[float, float]
 
@@ -294,7 +294,7 @@ class FlyKitesRobot:
                 if rc.robot == self.name:
                     self._apply_ring_change(rc)
         for news in data.tasks:
-            if news.status in ("done", "rejected", "unservable") and news.task_id not in self.finished_tasks:
+            if news.status in CLOSED_STATUSES and news.task_id not in self.finished_tasks:
                 self.finished_tasks[news.task_id] = news.stamp_s
                 if self.role is not None and self.role.task_id == news.task_id:
                     self._release(self._notice_from_data(news, data, self.role))
@@ -1255,7 +1255,7 @@ class FlyKitesRobot:
         # (emporium, ten seeds: transition median 203.7 -> 373.1 s).
         near_m = self.config.near_frontier_m
         calm = near_m > 0 and self.role is None and \
-            all(n.status in ("done", "unservable", "rejected") for n in self.tasks.values())
+            all(n.status in CLOSED_STATUSES for n in self.tasks.values())
         if frontiers:
             pts = np.array([f.goal for f in frontiers], dtype=float)
             d_here = here_field.distances_to(pts)

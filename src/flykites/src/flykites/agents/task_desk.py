@@ -41,7 +41,7 @@ from ..comm import line_of_sight
 from ..relay.assignment import InfeasibleAssignment, bottleneck_assignment, relay_robots_after
 from ..relay.topology import RelayTopology, operator_advance, relay_topology, topology_with_operator_at
 from ..relay.transitions import SpreadEvent, reinsertion_plan, repair_ring, ring_neighbours
-from .packets import ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
+from .packets import CLOSED_STATUSES, ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
 from .robot import RELAY_GIVE_UP_T_H, RETRY_GAP_S, TASK_ROBOT_GIVE_UP_T_H
 
 Point = Tuple[float, float]
@@ -179,7 +179,7 @@ class TaskDesk:
 
     def set_task_duration(self, task_id: int, duration_s: float) -> bool:
         rec = self.tasks.get(task_id)
-        if rec is None or rec.status in ("done", "rejected", "unservable") or not duration_s > 0:
+        if rec is None or rec.status in CLOSED_STATUSES or not duration_s > 0:
             return False
         rec.duration_s = float(duration_s)
         return True
@@ -193,7 +193,7 @@ class TaskDesk:
 
     def reject_task(self, task_id: int, reason: str = "rejected by the operator") -> bool:
         rec = self.tasks.get(task_id)
-        if rec is None or rec.status in ("done", "rejected", "unservable"):
+        if rec is None or rec.status in CLOSED_STATUSES:
             return False
         if rec.status in ("assigned", "active"):
             self._finish(rec, "rejected")

@@ -24,6 +24,7 @@ import threading
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
+from flykites.agents.packets import CLOSED_STATUSES
 from flykites.eval.scene import TASK_COLORS
 
 DURATIONS_S: Tuple[float, ...] = (30.0, 60.0, 120.0)
@@ -34,7 +35,7 @@ SERVICE_NAMES: Dict[str, str] = {
 }
 CONFIRM, SET_DURATION, DONE, REJECT = "Confirm", "Set duration", "Declare done", "Reject"
 CONFIRMED_STATES = ("confirmed", "assigned", "active")
-CLOSED_STATES = ("done", "rejected", "unservable")
+CLOSED_STATES = CLOSED_STATUSES
 REJECT_REASON = "rejected by the operator"
 
 
