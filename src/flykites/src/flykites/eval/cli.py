@@ -69,6 +69,8 @@ def cmd_compare(args) -> int:
     print(f"{len(result.runs)} runs: {result.executed} executed, {result.cached} cached, "
           f"{result.failed} failed")
     print(f"wrote {result.files['table.md']}, {result.files['table.csv']}, {result.files['report.html']}")
+    for line in result.repeats:
+        print(f"  same mission: {line}")
     if result.failed:
         for run in result.runs:
             if run.status == "failed":

@@ -91,6 +91,8 @@ class CompareResult:
         cached: runs reused from an earlier call.
         failed: runs that raised.
         files: name -> path of the tables, plots and report.
+        repeats: one line per world x method whose seeds repeat another
+            seed's mission (see :func:`repeats_lines`).
     """
 
     out: str
@@ -99,6 +101,7 @@ class CompareResult:
     cached: int = 0
     failed: int = 0
     files: Dict[str, str] = field(default_factory=dict)
+    repeats: List[str] = field(default_factory=list)
 
 
 # ----------------------------------------------------------------------------- inputs and keys
@@ -399,6 +402,7 @@ def compare(worlds: List[str], methods: List[str], seeds: Union[int, List[int]],
                            cached=sum(1 for r in runs if r.status == "cached"),
                            failed=sum(1 for r in runs if r.status == "failed"))
     result.files = summarize(out, runs, list(labels), method_list)
+    result.repeats = repeats_lines(runs, list(labels), method_list)
     return result
 
 
@@ -486,6 +490,58 @@ def table_rows(runs: Sequence[RunOutcome], world: str, methods: Sequence[str]) -
     return rows
 
 
+def mission_key(metrics: Dict[str, Any]) -> Optional[Tuple[Any, ...]]:
+    """What makes two runs one mission in the tables: the same
+    ``mission_digest`` (the second half of the trajectories) and the same
+    value in every column.  None for a run without a digest (an older
+    metrics.json), which is never taken for a repeat."""
+    digest = metrics.get("mission_digest")
+    if not digest:
+        return None
+    return (digest,) + tuple(metrics.get(key) for key, _, _, _ in COLUMNS)
+
+
+def repeated_seeds(runs: Sequence[RunOutcome], world: str, method: str) -> Dict[int, int]:
+    """{seed: the lowest seed whose mission it repeats} of one world x method.
+
+    Seeds only move the start spots (and seed random faults or tasks), so
+    two seeds can give the same mission (cave: seeds 4, 16 and 17 gather at
+    the first meeting point with the same merged map); the table's medians
+    and the paired sign tests then hold fewer different missions than seeds."""
+    first: Dict[Tuple[Any, ...], int] = {}
+    repeats: Dict[int, int] = {}
+    for run in sorted((r for r in runs if r.world == world and r.method == method and r.metrics is not None),
+                      key=lambda r: r.seed):
+        key = mission_key(run.metrics)
+        if key is None:
+            continue
+        if key in first:
+            repeats[run.seed] = first[key]
+        else:
+            first[key] = run.seed
+    return repeats
+
+
+def repeats_lines(runs: Sequence[RunOutcome], worlds: Sequence[str], methods: Sequence[str]) -> List[str]:
+    """One line per world x method with seeds that repeat another seed's
+    mission ("cave / flykites: 17 missions from 20 seeds; 16, 17 repeat 4"),
+    none when every seed gave its own."""
+    lines = []
+    for world in worlds:
+        for method in methods:
+            repeats = repeated_seeds(runs, world, method)
+            if not repeats:
+                continue
+            total = sum(1 for r in runs if r.world == world and r.method == method and r.metrics is not None)
+            groups: Dict[int, List[int]] = {}
+            for seed, original in sorted(repeats.items()):
+                groups.setdefault(original, []).append(seed)
+            said = "; ".join(f"{', '.join(map(str, seeds))} repeat{'s' if len(seeds) == 1 else ''} {original}"
+                             for original, seeds in sorted(groups.items()))
+            lines.append(f"{world} / {method}: {total - len(repeats)} missions from {total} seeds; {said}")
+    return lines
+
+
 def pipe_table(heading: str, head: Sequence[str], rows: Sequence[Sequence[str]],
                numbers_right: bool = False) -> str:
     """A markdown section: ``heading``, a blank line and a pipe table of
@@ -565,6 +621,13 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
             stages_md.append(stages_markdown(world, stages))
             stages_lines += stages_csv_rows(world, stages)
             html_stages[world] = (list(STAGES_HEADER), [table_cells(r) for r in stages])
+    repeats = repeats_lines(runs, worlds, methods)
+    if repeats:
+        md += ["## Seeds that repeat another seed's mission", "",
+               "The same trajectories over the second half of the mission and the same value in every "
+               "column. Seeds are independent draws (of the start spots, and of random tasks or faults), so the medians and sign tests "
+               "still count every seed; these lines say how many different missions lie behind them.",
+               ""] + [f"- {line}" for line in repeats] + [""]
     paired_note = PAIRED_NOTE.format(ref=reference_method(methods)) if methods else ""
     if paired_md:
         md += ["## Paired by seed", "", paired_note, ""] + paired_md
@@ -594,7 +657,9 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
     failures = [{"world": r.world, "method": r.method, "seed": r.seed, "error": r.error or "",
                  "error_file": os.path.relpath(os.path.join(r.run_dir, "error.txt"), out)}
                 for r in runs if r.status == "failed"]
-    files["report.html"] = write_compare_report(out, html_tables, failures, paired=html_paired,
+    files["report.html"] = write_compare_report(out, html_tables, failures,
+                                                notes=[f"Same mission: {line}" for line in repeats],
+                                                paired=html_paired,
                                                 paired_note=paired_note, stages=html_stages,
                                                 stages_note=STAGES_NOTE if html_stages else "")
     return files

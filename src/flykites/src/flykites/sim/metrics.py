@@ -10,6 +10,7 @@ import numpy as np
 
 from ..agents.interface import OPERATOR
 from ..mapping import known_free_area_m2
+from .recorder import tail_digest
 
 
 def _percentile(values: List[float], q: float) -> Optional[float]:
@@ -45,6 +46,8 @@ def compute_metrics(world, method: str, robots: int, seed: int, config, engine, 
         "method": method,
         "robots": robots,
         "seed": seed,
+        # equal for two seeds that became the same mission (see tail_digest)
+        "mission_digest": tail_digest(recorder.trace),
         "free_area_m2": round(float(np.count_nonzero(world.truth.data == 0)) * res * res, 2),
         "reachable_area_m2": round(float(np.count_nonzero(reachable)) * res * res, 2),
         "explored_area_m2": round(known_free_area_m2(engine.union_map, res, reachable), 2),

@@ -4,6 +4,7 @@ The recorder is an engine observer: it reads the true state and the agents'
 event logs and maps, and never influences them.
 """
 
+import hashlib
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
@@ -40,6 +41,24 @@ class Trace:
         if not self.positions:
             return np.zeros((0, len(self.names), 2))
         return np.stack(self.positions)
+
+
+def tail_digest(trace: Trace) -> str:
+    """Hex digest (16 characters) of the second half of the true trajectories.
+
+    Seeds move the start spots only, and the first meeting gathers the robots
+    and merges the same scans: two seeds can then become one mission within
+    seconds (cave, seeds 4, 16 and 17).  Their first seconds differ, the rest
+    does not, so the digest covers the samples from half the mission on (all
+    agents, in ``trace.names`` order, to the millimetre): equal digests mean
+    the same mission from then on, and with it the same end.
+    """
+    pos = trace.positions_array()
+    times = np.asarray(trace.times_s, dtype=float)
+    tail = pos[times >= times[-1] / 2.0] if len(times) else pos
+    h = hashlib.sha256(",".join(trace.names).encode())
+    h.update(np.round(tail * 1000.0).astype(np.int64).tobytes())
+    return h.hexdigest()[:16]
 
 
 class Recorder:
