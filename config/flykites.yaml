@@ -17,6 +17,7 @@ flykites:
   sample_interval_s: 5.0     # coverage sampling period [s]
   coverage_goal: 0.99        # share of the reachable free area that counts as explored [-]
   time_limit_s: 6000.0       # safety stop of one run [s]
+  speed_spread: 0.0          # each robot's true speed is nominal x a seeded factor in [1 - this, 1 + this]; agents plan with the nominal speed [-] (0: off; see README)
   # planning
   plan_stride_cells: 3       # path lattice spacing [cells] (0.3 m)
   frontier_min_cells: 4      # smallest frontier cluster [cells]

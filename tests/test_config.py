@@ -49,3 +49,9 @@ def test_the_near_frontier_option_may_be_off_and_its_example_file_turns_it_on():
     assert Config(near_frontier_m=0.0).validate().near_frontier_m == 0.0
     on = load_config(str(REPO / "config" / "near_frontiers.yaml"))
     assert on.near_frontier_m == 20.0 and on.replace(near_frontier_m=0.0) == Config()
+
+
+def test_the_speed_spread_may_be_off_and_its_example_file_turns_it_on():
+    assert Config().speed_spread == 0.0
+    on = load_config(str(REPO / "config" / "speed_spread.yaml"))
+    assert on.speed_spread == 0.02 and on.replace(speed_spread=0.0) == Config()

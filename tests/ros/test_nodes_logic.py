@@ -87,6 +87,18 @@ def test_stand_in_scans_on_the_first_step_and_after_travel():
     assert sim.time_s == pytest.approx(steps * cfg.dt_s)
 
 
+def test_stand_in_draws_the_true_speeds_of_the_embedded_engine():
+    from flykites.sim.engine import speed_factors
+    cfg = Config(speed_spread=0.05)
+    starts = {"robot_1": (2.05, 1.55), "robot_2": (2.55, 1.55), OPERATOR: (1.55, 1.55)}
+    sim = StandIn(corridor(), cfg, starts, seed=7)
+    factors = speed_factors(["robot_1", "robot_2"], 7, 0.05)
+    assert {n: sim.bodies[n].speed for n in ("robot_1", "robot_2")} == \
+        {n: cfg.robot_speed_mps * f for n, f in factors.items()}
+    assert len(set(factors.values())) == 2 and sim.bodies[OPERATOR].speed == cfg.operator_speed_mps
+    assert StandIn(corridor(), Config(), starts, seed=7).bodies["robot_1"].speed == 0.6
+
+
 def test_stand_in_plans_itself_on_the_robots_map_and_aborts_into_the_unknown():
     sim, _ = stand_in()
     sim.step()

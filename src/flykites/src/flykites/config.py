@@ -34,6 +34,10 @@ class Config:
     sample_interval_s: float = 5.0       # how often coverage is recorded
     coverage_goal: float = 0.99          # mission ends when the operator holds this share of the map
     time_limit_s: float = 6000.0         # safety stop of a run
+    speed_spread: float = 0.0            # each robot's true speed is the nominal one times a factor drawn
+                                         # by the seed from [1 - this, 1 + this]; the agents still plan
+                                         # with the nominal speed (0: off; see README, "Start positions
+                                         # and seeds": without it some seeds repeat another's mission)
 
     # --- planning ---
     plan_stride_cells: int = 3           # path lattice spacing (0.3 m): planning graphs are 9x smaller
@@ -80,7 +84,7 @@ class Config:
         """Check ranges; raise :class:`InputError` naming the field (and line)."""
         positive = [f.name for f in fields(self)
                     if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction",
-                                      "messenger_slack_s", "near_frontier_m")
+                                      "messenger_slack_s", "near_frontier_m", "speed_spread")
                     and f.type not in ("bool", bool)]
         for name in positive:
             value = getattr(self, name)
@@ -100,6 +104,9 @@ class Config:
         if not self.near_frontier_m >= 0.0:
             raise InputError(source, "must be >= 0 (0: off)", field="near_frontier_m",
                              line=line_of(lines or {}, ("near_frontier_m",)) if lines else None)
+        if not 0.0 <= self.speed_spread < 0.5:
+            raise InputError(source, "must be in [0, 0.5) (0: off)", field="speed_spread",
+                             line=line_of(lines or {}, ("speed_spread",)) if lines else None)
         if self.nav_slack < 1.0:
             raise InputError(source, "must be >= 1", field="nav_slack",
                              line=line_of(lines or {}, ("nav_slack",)) if lines else None)

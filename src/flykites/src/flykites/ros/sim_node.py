@@ -44,7 +44,7 @@ from flykites.grid import FREE, Grid
 from flykites.mapping import apply_patch
 from flykites.nav import NavGraph
 from flykites.sensing import RangeSensor
-from flykites.sim.engine import Body, claim_sightings
+from flykites.sim.engine import Body, claim_sightings, speed_factors
 
 Point = Tuple[float, float]
 
@@ -98,17 +98,20 @@ class StandIn:
         config: mission parameters (speeds, sensor range, scan interval, dt).
         starts: name -> start (x, y) metres; ``operator`` is the operator, others robots.
         tasks: (task_id, location) of the assistance tasks.
+        seed: draws the robots' true speeds when ``config.speed_spread`` is on
+            (the embedded engine's draw).
     """
 
     def __init__(self, truth: Grid, config: Config, starts: Dict[str, Point],
-                 tasks: Sequence[Tuple[int, Point]] = ()) -> None:
+                 tasks: Sequence[Tuple[int, Point]] = (), seed: int = 0) -> None:
         self.truth = truth
         self.config = config
         self.order = sorted(starts, key=lambda n: (1, 0) if n == OPERATOR else (0, int(n.rsplit("_", 1)[1])))
         self.bodies: Dict[str, Body] = {}
+        factors = speed_factors([n for n in self.order if n != OPERATOR], seed, config.speed_spread)
         for name in self.order:
             robot = name != OPERATOR
-            speed = config.robot_speed_mps if robot else config.operator_speed_mps
+            speed = config.robot_speed_mps * factors[name] if robot else config.operator_speed_mps
             self.bodies[name] = Body(name, float(starts[name][0]), float(starts[name][1]), speed, robot)
         self.maps: Dict[str, np.ndarray] = {n: np.full(truth.shape, -1, dtype=np.int8)
                                             for n in self.order if n != OPERATOR}
@@ -226,7 +229,7 @@ class SimNode:
         starts = dict(zip(robots, world.start_positions(len(robots), config.robot_radius_m, seed=seed)))
         if with_operator:
             starts[OPERATOR] = world.operator_start
-        self.core = StandIn(world.truth, config, starts, tasks)
+        self.core = StandIn(world.truth, config, starts, tasks, seed=seed)
         self.world = world
         self.names = list(self.core.order)
         self.robots = [n for n in self.names if n != OPERATOR]

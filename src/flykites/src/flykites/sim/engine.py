@@ -33,6 +33,27 @@ from .radio import Radio
 Point = Tuple[float, float]
 
 
+# Second entry of the speed draw's seed: a random stream of its own (config speed_spread).
+SPEED_STREAM = 1
+
+
+def speed_factors(robots: Sequence[str], seed: int, spread: float) -> Dict[str, float]:
+    """name -> factor on the nominal speed of each robot's true speed.
+
+    Not in the paper (config ``speed_spread``, 0 = off: every factor is 1).
+    The seed otherwise moves only the start spots, and on the cave the first
+    meeting gathers the robots with the same merged map whatever the spots
+    (seeds 0-49, no tasks: 28 different missions); robots of slightly
+    different true speeds stay apart.  Factors are uniform in
+    ``[1 - spread, 1 + spread]``, drawn in ``robots`` order from a stream of
+    their own, so the engine's other random draws stay as they were.
+    """
+    if spread <= 0.0:
+        return {name: 1.0 for name in robots}
+    draw = np.random.default_rng([seed, SPEED_STREAM])
+    return {name: 1.0 + spread * float(draw.uniform(-1.0, 1.0)) for name in robots}
+
+
 @dataclass
 class Body:
     """The true physical state of one agent (only the engine sees it)."""
@@ -121,10 +142,11 @@ class Engine:
         self.agents = agents
         self.order = sorted(agents, key=_agent_order)
         self.bodies: Dict[str, Body] = {}
+        factors = speed_factors([n for n in self.order if n != OPERATOR], rng_seed, config.speed_spread)
         for name in self.order:
             x, y = starts[name]
             robot = name != OPERATOR
-            speed = config.robot_speed_mps if robot else config.operator_speed_mps
+            speed = config.robot_speed_mps * factors[name] if robot else config.operator_speed_mps
             self.bodies[name] = Body(name, x, y, speed, robot)
         self.sensor = RangeSensor(truth, config.sensor_range_m)
         self.rng = np.random.default_rng(rng_seed)

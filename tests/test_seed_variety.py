@@ -1,8 +1,11 @@
-"""Tests of the mission digest: two seeds that became one mission are told apart from two missions."""
+"""Seeds and the missions they give: the digest that finds two seeds become one mission, and
+speed_spread, which keeps them apart."""
 
 import numpy as np
+import pytest
 
-from flykites.config import Config
+from flykites.config import Config, load_config
+from flykites.errors import InputError
 from flykites.eval.compare import RunOutcome, repeated_seeds, repeats_lines, summarize
 from flykites.sim.mission import run_mission
 from flykites.sim.recorder import Trace, tail_digest
@@ -41,6 +44,47 @@ def test_cave_seeds_that_gather_alike_get_one_digest():
                .metrics["mission_digest"] for seed in (4, 16, 5)}
     assert digests[4] == digests[16]
     assert digests[5] != digests[4]
+
+
+def true_speeds(world, seed, config, until_s=5.0):
+    seen = {}
+
+    def read(engine):
+        seen.update({n: b.speed for n, b in engine.bodies.items()})
+    result = run_mission(world, "flykites", 8, seed, config, tasks=[], time_limit_s=until_s, on_step=read)
+    return seen, result
+
+
+def test_speed_spread_draws_each_robot_its_own_true_speed_by_the_seed():
+    world = load_world(str(REPO / "worlds" / "cave.world"))
+    nominal, _ = true_speeds(world, 4, Config())
+    assert set(nominal.values()) == {0.6, 0.3}                      # off: robots 0.6 m/s, operator 0.3 m/s
+    config = Config(speed_spread=0.02)
+    spread, result = true_speeds(world, 4, config)
+    robots = [v for n, v in spread.items() if n != "operator"]
+    assert spread["operator"] == 0.3
+    assert len(set(robots)) == len(robots) and all(0.588 <= v <= 0.612 for v in robots)
+    assert all(agent.config.robot_speed_mps == 0.6 for agent in result.engine.agents.values())  # plans: nominal
+    again, _ = true_speeds(world, 4, config)
+    other, _ = true_speeds(world, 16, config)
+    assert again == spread and other != spread
+
+
+def test_with_speed_spread_the_cave_seeds_that_gathered_alike_stay_apart():
+    world = load_world(str(REPO / "worlds" / "cave.world"))
+    config = Config(speed_spread=0.02)
+    d4, d16 = (run_mission(world, "flykites", 8, seed, config, tasks=[], time_limit_s=150.0)
+               .metrics["mission_digest"] for seed in (4, 16))
+    assert d4 != d16
+
+
+@pytest.mark.parametrize("value", ["-0.01", "0.5", "2"])
+def test_speed_spread_out_of_range_is_rejected_with_its_line(tmp_path, value):
+    path = tmp_path / "bad.yaml"
+    path.write_text(f"flykites:\n  dt_s: 0.5\n  speed_spread: {value}\n")
+    with pytest.raises(InputError) as err:
+        load_config(str(path))
+    assert err.value.field == "speed_spread" and err.value.line == 3
 
 
 def metrics(digest, finish, op_map=1000.0):
