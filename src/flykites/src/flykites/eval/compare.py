@@ -504,8 +504,8 @@ def mission_key(metrics: Dict[str, Any]) -> Optional[Tuple[Any, ...]]:
 def repeated_seeds(runs: Sequence[RunOutcome], world: str, method: str) -> Dict[int, int]:
     """{seed: the lowest seed whose mission it repeats} of one world x method.
 
-    Seeds only move the start spots (and seed random faults or tasks), so
-    two seeds can give the same mission (cave: seeds 4, 16 and 17 gather at
+    Without ``speed_spread`` a seed moves only the start spots (and seeds
+    random faults or tasks), so two seeds can give the same mission (cave: seeds 4, 16 and 17 gather at
     the first meeting point with the same merged map); the table's medians
     and the paired sign tests then hold fewer different missions than seeds."""
     first: Dict[Tuple[Any, ...], int] = {}
@@ -625,8 +625,9 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
     if repeats:
         md += ["## Seeds that repeat another seed's mission", "",
                "The same trajectories over the second half of the mission and the same value in every "
-               "column. Seeds are independent draws (of the start spots, and of random tasks or faults), so the medians and sign tests "
-               "still count every seed; these lines say how many different missions lie behind them.",
+               "column. Seeds are independent draws (of the start spots, and of random tasks or faults), "
+               "so the medians and sign tests still count every seed; these lines say how many different "
+               "missions lie behind them (config speed_spread keeps seeds apart).",
                ""] + [f"- {line}" for line in repeats] + [""]
     paired_note = PAIRED_NOTE.format(ref=reference_method(methods)) if methods else ""
     if paired_md:

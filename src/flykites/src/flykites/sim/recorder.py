@@ -46,9 +46,10 @@ class Trace:
 def tail_digest(trace: Trace) -> str:
     """Hex digest (16 characters) of the second half of the true trajectories.
 
-    Seeds move the start spots only, and the first meeting gathers the robots
-    and merges the same scans: two seeds can then become one mission within
-    seconds (cave, seeds 4, 16 and 17).  Their first seconds differ, the rest
+    Unless ``speed_spread`` is on, a seed only moves the start spots (and
+    draws random faults and tasks), and on the cave the first meeting
+    gathers the robots with the same merged scans: two seeds can then become
+    one mission within seconds (seeds 4, 16 and 17).  Their first seconds differ, the rest
     does not, so the digest covers the samples from half the mission on (all
     agents, in ``trace.names`` order, to the millimetre): equal digests mean
     the same mission from then on, and with it the same end.
