@@ -228,6 +228,27 @@ def test_a_walk_to_a_place_off_the_graph_goes_to_the_nearest_reachable_place():
     assert any(e.kind == "operator_place_moved" for e in op.log.drain())
 
 
+def test_a_chain_walk_off_the_graph_holds_a_place_that_sees_the_chain_top():
+    """The nearest reachable place to a chain's place off the graph may not
+    see the chain's top member (a soak run: 0.21 m off, behind a corner, and
+    the chain never stood); the walk then holds the nearest place that does."""
+    op = operator_in_corridor(known_m=30.0)
+    op.knowledge.data[1:6, 110] = 100    # a stub wall 0.5 m high from the south wall, at x = 11 m
+    op.knowledge.version += 1
+    wall, top = (10.0, 0.05), (12.0, 0.4)
+    linked, _ = op.desk._linked_on_map()
+    nearest = op.driver.nearest_reachable(op.here, wall, op.now)
+    assert nearest is not None and not linked(nearest, top)      # the old choice: no line of sight
+    op.set_target(wall, link_to=top)
+    actions = op._walk()
+    assert len(actions) == 1
+    held = actions[0].goal
+    assert linked(held, top) and np.hypot(held[0] - wall[0], held[1] - wall[1]) <= 2.0
+    assert op.target == held
+    op.set_target(wall)                  # a walk of no chain keeps the nearest place
+    assert op._walk()[0].goal == nearest
+
+
 def test_a_walk_with_no_reachable_place_near_it_stands():
     op = operator_in_corridor(known_m=30.0)
     op.set_target((38.0, 1.0))          # unknown part of the corridor, 8 m beyond the map

@@ -9,7 +9,7 @@ robot reached and scanned from.
 
 import math
 import weakref
-from typing import List, Optional, Sequence, Set, Tuple
+from typing import Callable, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -202,10 +202,13 @@ class Driver:
         return NavigateTo(goal, self.path)
 
     def nearest_reachable(self, here: Point, target: Point, now_s: float,
-                          within_m: Optional[float] = 2.0) -> Optional[Point]:
+                          within_m: Optional[float] = 2.0,
+                          prefer: Optional[Callable[[Point], bool]] = None) -> Optional[Point]:
         """The node of our navigation graph nearest to ``target`` (metres)
         among those within ``within_m`` of it (None: at any distance) that
-        we can reach from ``here``; None if none."""
+        we can reach from ``here``; None if none.  With ``prefer``, the
+        nearest such node for which ``prefer(node)`` holds comes first (the
+        nearest of all when none does)."""
         nav = self.knowledge.nav(now_s)
         field = nav.field(here)
         if field is None or nav.n_nodes == 0:
@@ -216,8 +219,13 @@ class Driver:
             near = [i for i in nav.tree.query_ball_point(target, within_m) if math.isfinite(field.distances[i])]
         if not near:
             return None
-        best = min(near, key=lambda i: distance(tuple(nav.node_points[i]), target))
-        return (float(nav.node_points[best][0]), float(nav.node_points[best][1]))
+        near.sort(key=lambda i: distance(tuple(nav.node_points[i]), target))   # stable: ties keep their order
+        points = [(float(nav.node_points[i][0]), float(nav.node_points[i][1])) for i in near]
+        if prefer is not None:
+            for point in points:
+                if prefer(point):
+                    return point
+        return points[0]
 
 
 class EventLog:

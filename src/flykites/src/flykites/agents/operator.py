@@ -68,6 +68,7 @@ class FlyKitesOperator:
         self.desk = TaskDesk(self, script or {}, options)
         self.contacts_now: set = set()
         self._pending_walk: Optional[Point] = None
+        self._walk_link_to: Optional[Point] = None  # the chain member the walk's end must see (set_target)
         self._announced: Optional[Point] = None     # a walk of our own, told but not yet echoed
 
     def known_map(self) -> np.ndarray:
@@ -123,6 +124,7 @@ class FlyKitesOperator:
                 data.operator.stamp_s >= self.state.stamp_s:
             # A robot holds our announced target and will spread it: go.
             self.target = self._pending_walk = self._announced
+            self._walk_link_to = None
             self._announced = None
         self.returns[src] = self.now
         for name, t in data.returns:
@@ -265,10 +267,12 @@ class FlyKitesOperator:
         the desk then plans chains from the target, not from here."""
         return distance(self.here, self.target) > 0.5
 
-    def set_target(self, target: Point) -> bool:
+    def set_target(self, target: Point, link_to: Optional[Point] = None) -> bool:
         """Walk to ``target`` now (the operator's "move" action; also the rviz
-        goal, and the desk's walks along a relay topology)."""
+        goal, and the desk's walks along a relay topology, which give the
+        place of the chain member next to the operator as ``link_to``)."""
         target = (float(target[0]), float(target[1]))
+        self._walk_link_to = None if link_to is None else (float(link_to[0]), float(link_to[1]))
         self.target = target
         self.state = OperatorState(self.here, target, self.now)
         self._pending_walk = target
@@ -321,8 +325,17 @@ class FlyKitesOperator:
             # can reach, as a relay does (FlyKitesRobot._relay_move).  Else,
             # on soak run cave_fingers 10, the operator stayed 4.5 m from a
             # task robot, a link that came and went, under a chain re-planned
-            # for 3.5 m.  Not in the paper.
-            alt = self.driver.nearest_reachable(self.here, target, self.now)
+            # for 3.5 m.  Not in the paper.  Of such places, one that still
+            # sees the chain's top member on our map comes first: the nearest
+            # one, 0.21 m off, had no line of sight to the last relay 2.3 m
+            # away, and the chain never stood (the same map and seed with
+            # speed_spread 0.05: 1046 s until the relay gave up).
+            prefer = None
+            if self._walk_link_to is not None:
+                linked, _ = self.desk._linked_on_map()
+                top = self._walk_link_to
+                prefer = lambda place: linked(place, top)    # noqa: E731
+            alt = self.driver.nearest_reachable(self.here, target, self.now, prefer=prefer)
             action = self.driver.go(self.here, alt, self.now) if alt is not None else None
             if action is None:
                 self.target = self.here

@@ -272,7 +272,7 @@ class TaskDesk:
             if rec.walk_due_s is not None and now >= rec.walk_due_s:
                 rec.walk_due_s = None
                 if rec.status in ("assigned", "active") and rec.op_target is not None:
-                    self.op.set_target(rec.op_target)
+                    self.op.set_target(rec.op_target, link_to=self._chain_top(rec))
         if int(now * 2) % 20 == 0:     # every 10 s
             self._replan_broken()
         for rec in self._by_priority():
@@ -745,7 +745,7 @@ class TaskDesk:
         rec.notice_until = now + NOTICE_S
         if walk:
             rec.op_target = topo.operator
-            op.set_target(topo.operator)
+            op.set_target(topo.operator, link_to=self._chain_top(rec))
         op.log.add(now, "task_chain_tightened", task_id=rec.task_id, relays=topo.n_relays,
                    anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
                    operator_moves=walk)
@@ -957,7 +957,7 @@ class TaskDesk:
         if op_target is not None and walk_delay_s > 0.0:
             rec.walk_due_s = now + walk_delay_s
         elif op_target is not None:
-            op.set_target(op_target)
+            op.set_target(op_target, link_to=self._chain_top(rec))
         op.log.add(now, "task_assigned", task_id=rec.task_id, relays=topo.n_relays, chain=list(chain),
                    anchors=[list(rec.point)] + [list(a) for a in topo.anchors] + [list(topo.operator)],
                    operator_moves=op_target is not None)
