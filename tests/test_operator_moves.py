@@ -236,7 +236,7 @@ def test_a_chain_walk_off_the_graph_holds_a_place_that_sees_the_chain_top():
     op.knowledge.data[1:6, 110] = 100    # a stub wall 0.5 m high from the south wall, at x = 11 m
     op.knowledge.version += 1
     wall, top = (10.0, 0.05), (12.0, 0.4)
-    linked, _ = op.desk._linked_on_map()
+    linked, _ = op.desk.linked_on_map()
     nearest = op.driver.nearest_reachable(op.here, wall, op.now)
     assert nearest is not None and not linked(nearest, top)      # the old choice: no line of sight
     op.set_target(wall, link_to=top)

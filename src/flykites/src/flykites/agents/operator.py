@@ -329,10 +329,10 @@ class FlyKitesOperator:
             # sees the chain's top member on our map comes first: the nearest
             # one, 0.21 m off, had no line of sight to the last relay 2.3 m
             # away, and the chain never stood (the same map and seed with
-            # speed_spread 0.05: 1046 s until the relay gave up).
+            # speed_spread 0.05: its relay gave up 960 s after reaching its anchor).
             prefer = None
             if self._walk_link_to is not None:
-                linked, _ = self.desk._linked_on_map()
+                linked, _ = self.desk.linked_on_map()
                 top = self._walk_link_to
                 prefer = lambda place: linked(place, top)    # noqa: E731
             alt = self.driver.nearest_reachable(self.here, target, self.now, prefer=prefer)

@@ -33,7 +33,7 @@ explores between meetings, so only the meeting place is sure to be visited).
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Sequence, Set, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -711,7 +711,7 @@ class TaskDesk:
             walk = m < topo.n_relays + 1
             if walk:
                 topo = topology_with_operator_at(topo, m)
-                linked, _ = self._linked_on_map()
+                linked, _ = self.linked_on_map()
                 # Walking away from another chain's last relay would break it.
                 if (not on_ring and not linked(self.op.here, topo.operator)) or \
                         not all(linked(topo.operator, self._chain_top(r)) for r in others):
@@ -785,7 +785,10 @@ class TaskDesk:
         pts = np.array([f.goal for f in frontiers], dtype=float).reshape(-1, 2)
         return not np.isfinite(field_.distances_to(pts)).any() if len(pts) else True
 
-    def _linked_on_map(self, margin: float = LINK_MARGIN):
+    def linked_on_map(self, margin: float = LINK_MARGIN) -> Tuple[Callable[[Point, Point], bool], float]:
+        """(linked(a, b), reach): whether two places [m] are linked on the
+        operator's map (line of sight through known-free cells, within
+        ``margin`` x the link range), and that reach [m]."""
         op = self.op
         blocking = op.knowledge.data != 0
         res, origin = op.setup.resolution, op.setup.origin
@@ -923,7 +926,7 @@ class TaskDesk:
         path = field_.path_to(rec.point) if field_ is not None else None
         topo = None
         if path is not None:
-            linked, reach = self._linked_on_map(rec.link_margin if margin is None else margin)
+            linked, reach = self.linked_on_map(rec.link_margin if margin is None else margin)
             topo = relay_topology(list(reversed(path)), linked, step_m=0.3, reach_m=reach)
         op.log.add(op.now, "relay_planner_call", stage="topology", task_id=rec.task_id,
                    wall_ms=(time.perf_counter() - t0) * 1e3)
