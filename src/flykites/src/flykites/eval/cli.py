@@ -71,6 +71,8 @@ def cmd_compare(args) -> int:
     print(f"wrote {result.files['table.md']}, {result.files['table.csv']}, {result.files['report.html']}")
     for line in result.repeats:
         print(f"  same mission: {line}")
+    if result.repeats:
+        print("  (a speed_spread in --config, e.g. config/speed_spread.yaml, keeps seeds apart)")
     if result.failed:
         for run in result.runs:
             if run.status == "failed":
