@@ -17,14 +17,15 @@ beside it), seeds 0..N-1, splits T3 (confirmed to chain up) into:
 
 Prints median, mean and maximum of each, in seconds.
 
-Usage: .venv/bin/python bench/transition_breakdown.py WORLD [--seeds 5]
+Usage: .venv/bin/python bench/transition_breakdown.py WORLD [--seeds 5] [--first 0] [--config YAML]
 """
 
 import argparse
 import statistics
 import sys
-from typing import Dict, List, Tuple
+from typing import Dict, List, Optional, Tuple
 
+from flykites.config import Config, load_config
 from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
 from flykites.world.tasks import load_tasks
@@ -35,13 +36,14 @@ def _times_after(events, agent: str, kind: str, task_id: int, t0: float) -> List
             and dict(e.data).get("task_id") == task_id and e.time_s >= t0]
 
 
-def breakdown(world_path: str, seeds: int) -> Dict[str, List[float]]:
-    """The seven lists of durations (s) over ``seeds`` missions on ``world_path``."""
+def breakdown(world_path: str, seeds: int, config: Optional[Config] = None,
+              first: int = 0) -> Dict[str, List[float]]:
+    """The seven lists of durations (s) over missions ``first``..``first + seeds - 1`` on ``world_path``."""
     world = load_world(world_path)
     tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
     out: Dict[str, List[float]] = {"queue": [], "decision": [], "to_anchor": [], "chain_up": [],
                                    "slowest_decision": [], "slowest_handover": [], "slowest_drive": []}
-    for seed in range(seeds):
+    for seed in range(first, first + seeds):
         # (robot, task) -> the steps it spent in transition: (time, with a meeting still ahead)
         phases: Dict[Tuple[str, int], List[Tuple[float, bool]]] = {}
 
@@ -53,8 +55,8 @@ def breakdown(world_path: str, seeds: int) -> Dict[str, List[float]]:
                 handover = any(e.kind == "meet" for e in agent.plan)
                 phases.setdefault((name, role.task_id), []).append((engine.time_s, handover))
 
-        res = run_mission(world, method="flykites", robots=8, seed=seed, tasks=tasks, time_limit_s=6000.0,
-                          on_step=watch)
+        res = run_mission(world, method="flykites", robots=8, seed=seed, config=config or Config(), tasks=tasks,
+                          time_limit_s=6000.0, on_step=watch)
         events = res.trace.events
         for task in res.metrics["tasks"]:
             assigned = [e for e in events if e.kind == "task_assigned" and dict(e.data).get("task_id") == task["id"]]
@@ -87,8 +89,11 @@ def main(argv) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("world")
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--first", type=int, default=0, help="first seed")
+    ap.add_argument("--config", default=None, help="YAML parameter file (default: built-in defaults)")
     args = ap.parse_args(argv[1:])
-    for name, values in breakdown(args.world, args.seeds).items():
+    config = load_config(args.config) if args.config else Config()
+    for name, values in breakdown(args.world, args.seeds, config, args.first).items():
         if values:
             print(f"{name:16s} median {statistics.median(values):6.1f}  mean {statistics.mean(values):6.1f}  "
                   f"max {max(values):6.1f}  (n = {len(values)})")
