@@ -114,3 +114,28 @@ def test_a_robot_whose_two_neighbours_both_leave_for_a_chain_is_linked_on_both_s
     assert unmet_links(robots, op.desk.ring) == []
     for name in op.desk.ring:
         assert {e.partner for e in robots[name].plan if e.kind == "meet"} <= set(op.desk.ring) - {name}, name
+
+
+def test_a_second_ring_change_in_one_step_reaches_a_robot_that_applied_the_first():
+    """A re-insertion and a new chain's ring repair in the same step both
+    change robot_4: the re-inserted robot applies the first at once, and
+    must still apply the second (equal stamps made it keep its successor
+    robot_1, gone to the chain, for 960 s: cave, speed_spread 0.02)."""
+    from flykites.agents.packets import RingChange
+    names = ("robot_1", "robot_4", "robot_6")
+    op = corridor_operator(names)
+    first = RingChange("robot_4", op.now, pred="robot_6", succ="robot_1", drop_partner="*",
+                       events=(PlanEvent("meet", "robot_1", MEETING, 150.0),), task_id=4)
+    second = RingChange("robot_4", op.now, succ="robot_6", drop_partner="robot_1",
+                        events=(PlanEvent("meet", "robot_6", MEETING, 160.0),), task_id=2)
+    op.desk._change(first)
+    robot = FlyKitesRobot("robot_4", op.setup, Config())
+    robot.now = op.now
+    robot._apply_ring_change(op.desk.ring_changes["robot_4"])    # heard at once, with its release
+    assert robot.succ == "robot_1"
+    op.desk._change(second)
+    issued = op.desk.ring_changes["robot_4"]
+    assert issued.stamp_s > first.stamp_s and issued.succ == "robot_6"
+    robot._apply_ring_change(issued)                             # heard later, from a messenger
+    assert robot.succ == "robot_6" and robot._event_with("robot_1") is None
+    assert robot._event_with("robot_6") is not None

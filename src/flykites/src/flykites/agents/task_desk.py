@@ -30,6 +30,7 @@ of the meeting they join (the paper lets them wait on j*'s path, but j*
 explores between meetings, so only the meeting place is sure to be visited).
 """
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -49,6 +50,7 @@ Point = Tuple[float, float]
 PING_TIMEOUT_S = 1.6      # a gap in the chain's heartbeat longer than this is a break
 LINK_MARGIN = 0.95        # anchors are placed within 95 % of the link range
 TIGHT_LINK_MARGIN = 0.7   # ... and within 70 % once the chain has dropped pings (flaky links)
+RING_CHANGE_STAMP_STEP_S = 1e-3   # a second ring change for a robot in one step is stamped this much later
 WALK_BACK_T_H = 8.0       # an operator nobody reached for this many T_h after walking for a chain walks back
 WALK_KNOWN_S = 30.0       # ... unless a robot reached it this long after the walk began (the messenger has left)
 NOTICE_S = 5.0            # an end-of-task or re-plan notice is sent down the chain for this long
@@ -1121,6 +1123,17 @@ class TaskDesk:
         return (op.now + op.config.return_latency_s, st.point if st is not None else op.here)
 
     def _change(self, change: RingChange) -> None:
+        """Issue ``change``; a robot applies only a change newer than its
+        last one, so a second change for it in the same step gets a stamp
+        just after the first.  Equal stamps lost it: on the cave (seed 0,
+        speed_spread 0.02) a re-insertion and a new chain's ring repair
+        both changed robot_4 at 1339.5 s, robot_4 kept the first (the
+        re-inserted robots hear it at once), never dropped the robot that
+        had left for the chain, and that relay kept meeting it as its
+        handover for 960 s instead of going to its anchor."""
+        old = self.ring_changes.get(change.robot)
+        if old is not None and change.stamp_s <= old.stamp_s:
+            change = dataclasses.replace(change, stamp_s=old.stamp_s + RING_CHANGE_STAMP_STEP_S)
         self.ring_changes[change.robot] = change
 
     # -- completion and the way back (III-C2) ------------------------------------------------
