@@ -505,9 +505,10 @@ def repeated_seeds(runs: Sequence[RunOutcome], world: str, method: str) -> Dict[
     """{seed: the lowest seed whose mission it repeats} of one world x method.
 
     Without ``speed_spread`` a seed moves only the start spots (and seeds
-    random faults or tasks), so two seeds can give the same mission (cave: seeds 4, 16 and 17 gather at
-    the first meeting point with the same merged map); the table's medians
-    and the paired sign tests then hold fewer different missions than seeds."""
+    random faults or tasks), so two seeds can give the same mission (cave:
+    seeds 4, 16 and 17 gather at the first meeting point with the same
+    merged map); the table's medians and the paired sign tests then hold
+    fewer different missions than seeds."""
     first: Dict[Tuple[Any, ...], int] = {}
     repeats: Dict[int, int] = {}
     for run in sorted((r for r in runs if r.world == world and r.method == method and r.metrics is not None),

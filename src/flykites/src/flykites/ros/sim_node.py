@@ -44,7 +44,7 @@ from flykites.grid import FREE, Grid
 from flykites.mapping import apply_patch
 from flykites.nav import NavGraph
 from flykites.sensing import RangeSensor
-from flykites.sim.engine import Body, claim_sightings, speed_factors
+from flykites.sim.engine import Body, claim_sightings, initial_bodies
 
 Point = Tuple[float, float]
 
@@ -107,12 +107,7 @@ class StandIn:
         self.truth = truth
         self.config = config
         self.order = sorted(starts, key=lambda n: (1, 0) if n == OPERATOR else (0, int(n.rsplit("_", 1)[1])))
-        self.bodies: Dict[str, Body] = {}
-        factors = speed_factors([n for n in self.order if n != OPERATOR], seed, config.speed_spread)
-        for name in self.order:
-            robot = name != OPERATOR
-            speed = config.robot_speed_mps * factors[name] if robot else config.operator_speed_mps
-            self.bodies[name] = Body(name, float(starts[name][0]), float(starts[name][1]), speed, robot)
+        self.bodies: Dict[str, Body] = initial_bodies(self.order, starts, config, seed)
         self.maps: Dict[str, np.ndarray] = {n: np.full(truth.shape, -1, dtype=np.int8)
                                             for n in self.order if n != OPERATOR}
         self.sensor = RangeSensor(truth, config.sensor_range_m)

@@ -121,6 +121,21 @@ def claim_sightings(truth, name: str, xy: Point, tasks: Sequence[Tuple[int, Poin
     return found
 
 
+
+def initial_bodies(order: Sequence[str], starts: Dict[str, Point], config: Config,
+                   seed: int) -> Dict[str, Body]:
+    """name -> :class:`Body` at its start (m), in ``order``: robots at their
+    true speeds (:func:`speed_factors`), the operator at its walking speed.
+    The embedded engine and the ROS stand-in make their bodies here."""
+    factors = speed_factors([n for n in order if n != OPERATOR], seed, config.speed_spread)
+    bodies: Dict[str, Body] = {}
+    for name in order:
+        robot = name != OPERATOR
+        speed = config.robot_speed_mps * factors[name] if robot else config.operator_speed_mps
+        bodies[name] = Body(name, float(starts[name][0]), float(starts[name][1]), speed, robot)
+    return bodies
+
+
 class Engine:
     """Runs agents against a ground-truth world.
 
@@ -141,13 +156,7 @@ class Engine:
         self.config = config
         self.agents = agents
         self.order = sorted(agents, key=_agent_order)
-        self.bodies: Dict[str, Body] = {}
-        factors = speed_factors([n for n in self.order if n != OPERATOR], rng_seed, config.speed_spread)
-        for name in self.order:
-            x, y = starts[name]
-            robot = name != OPERATOR
-            speed = config.robot_speed_mps * factors[name] if robot else config.operator_speed_mps
-            self.bodies[name] = Body(name, x, y, speed, robot)
+        self.bodies: Dict[str, Body] = initial_bodies(self.order, starts, config, rng_seed)
         self.sensor = RangeSensor(truth, config.sensor_range_m)
         self.rng = np.random.default_rng(rng_seed)
         self.radio = Radio(link_model, self.rng)
