@@ -13,6 +13,7 @@ from typing import Callable, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
+from ..comm import line_of_sight
 from ..config import Config
 from ..frontier import Frontier, find_frontiers
 from ..mapping import apply_patch, merge_into
@@ -22,6 +23,7 @@ from .interface import AgentEvent, MapPatch, MissionSetup, NavigateTo, NavStatus
 Point = Tuple[float, float]
 
 AT_POINT_M = 0.6          # "at" a goal or a meeting point
+LINK_MARGIN = 0.95        # chain places are linked within 95 % of the link range
 
 
 def _goal_key(goal: Point) -> Point:
@@ -116,6 +118,23 @@ class MapKnowledge:
         if frozen:
             self._merged[id(other)] = other
         return changed
+
+    def link_test(self, margin: float = 1.0) -> Callable[[Point, Point], bool]:
+        """linked(a, b): whether places ``a`` and ``b`` [m] are linked on this
+        map as it is now (Def. 1 on the local map: line of sight through
+        known-free cells, unknown and occupied ones block, within ``margin``
+        x the link range).  Make one per batch of tests: it holds a copy of
+        the blocking cells."""
+        blocking = self.data != 0
+        res, origin = self.setup.resolution, self.setup.origin
+        reach = self.config.link_range_m * margin
+
+        def cell(p: Point) -> Tuple[int, int]:
+            return (int(math.floor((p[1] - origin[1]) / res)), int(math.floor((p[0] - origin[0]) / res)))
+
+        def linked(a: Point, b: Point) -> bool:
+            return math.hypot(a[0] - b[0], a[1] - b[1]) <= reach and line_of_sight(blocking, cell(a), cell(b))
+        return linked
 
     def snapshot(self) -> np.ndarray:
         """A read-only copy of the map as it is now (int8, mission grid shape).

@@ -27,7 +27,7 @@ import numpy as np
 from ..config import Config
 from ..nav import GraphPool
 from ..spread.coordination import EXCHANGE_S, next_meeting
-from .base import AT_POINT_M, Driver, EventLog, MapKnowledge, ScannedGoals, distance
+from .base import AT_POINT_M, LINK_MARGIN, Driver, EventLog, MapKnowledge, ScannedGoals, distance
 from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
 from .packets import (CLOSED_STATUSES, ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState,
                       PlanEvent, RelayAssignment, RingChange, RobotState, TaskNews, as_pairs)
@@ -919,6 +919,33 @@ class FlyKitesRobot:
     def _nearest_reachable(self, target: Point, within_m: Optional[float] = 2.0) -> Optional[Point]:
         return self.driver.nearest_reachable(self.here, target, self.now, within_m)
 
+    def _chain_neighbour_places(self, role: RelayAssignment) -> List[Point]:
+        """Where our chain neighbours stand, as far as we know [m]: the member
+        below at its anchor, the member above at its anchor (the operator
+        at its place when we are the top).  Roles we do not hold are left out."""
+        places = []
+        for k in (role.index - 1, role.index + 1):
+            if k == len(role.chain):
+                places.append(self._operator_point())
+            elif 0 <= k < len(role.chain):
+                ra = self.relays.get((role.task_id, role.chain[k]))
+                if ra is not None:
+                    places.append(tuple(ra.anchor))
+        return places
+
+    def _nearest_linked_place(self, role: RelayAssignment, anchor: Point) -> Optional[Point]:
+        """The reachable place within 2 m of an ``anchor`` we cannot reach
+        that is linked on our map to both chain neighbours' places (the
+        nearest such), else the nearest reachable one; None if none.  The
+        nearest alone may lie behind a corner from a neighbour (the
+        operator's place did: soak run cave_fingers 10).  Not in the paper."""
+        places = self._chain_neighbour_places(role)
+        if not places:
+            return self._nearest_reachable(anchor)
+        linked = self.knowledge.link_test(LINK_MARGIN)
+        return self.driver.nearest_reachable(self.here, anchor, self.now,
+                                             prefer=lambda p: all(linked(p, q) for q in places))
+
     def _waited_out(self, since_s: float) -> bool:
         """More than RELAY_GIVE_UP_T_H x T_h have passed since ``since_s``."""
         return self.now - since_s > RELAY_GIVE_UP_T_H * self.config.return_latency_s
@@ -993,7 +1020,7 @@ class FlyKitesRobot:
                 # The anchor was planned on the operator's map; on ours it may
                 # lie behind a gap we cannot pass: hold the nearest place we
                 # can reach instead of trying forever.
-                alt = self._nearest_reachable(target)
+                alt = self._nearest_linked_place(role, target)
                 if alt is not None:
                     self.role = dataclasses.replace(role, anchor=alt)
                     self.log.add(self.now, "anchor_moved", task_id=role.task_id, planned=target, held=alt)

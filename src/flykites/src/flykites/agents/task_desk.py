@@ -38,17 +38,16 @@ from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
-from ..comm import line_of_sight
 from ..relay.assignment import InfeasibleAssignment, bottleneck_assignment, relay_robots_after
 from ..relay.topology import RelayTopology, operator_advance, relay_topology, topology_with_operator_at
 from ..relay.transitions import SpreadEvent, reinsertion_plan, repair_ring, ring_neighbours
+from .base import LINK_MARGIN
 from .packets import CLOSED_STATUSES, ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
 from .robot import RELAY_GIVE_UP_T_H, RETRY_GAP_S, TASK_ROBOT_GIVE_UP_T_H
 
 Point = Tuple[float, float]
 
 PING_TIMEOUT_S = 1.6      # a gap in the chain's heartbeat longer than this is a break
-LINK_MARGIN = 0.95        # anchors are placed within 95 % of the link range
 TIGHT_LINK_MARGIN = 0.7   # ... and within 70 % once the chain has dropped pings (flaky links)
 RING_CHANGE_STAMP_STEP_S = 1e-3   # a second ring change for a robot in one step is stamped this much later
 WALK_BACK_T_H = 8.0       # an operator nobody reached for this many T_h after walking for a chain walks back
@@ -791,17 +790,7 @@ class TaskDesk:
         """(linked(a, b), reach): whether two places [m] are linked on the
         operator's map (line of sight through known-free cells, within
         ``margin`` x the link range), and that reach [m]."""
-        op = self.op
-        blocking = op.knowledge.data != 0
-        res, origin = op.setup.resolution, op.setup.origin
-        reach = op.config.link_range_m * margin
-
-        def cell(p: Point) -> Tuple[int, int]:
-            return (int(math.floor((p[1] - origin[1]) / res)), int(math.floor((p[0] - origin[0]) / res)))
-
-        def linked(a: Point, b: Point) -> bool:
-            return math.hypot(a[0] - b[0], a[1] - b[1]) <= reach and line_of_sight(blocking, cell(a), cell(b))
-        return linked, reach
+        return self.op.knowledge.link_test(margin), self.op.config.link_range_m * margin
 
     def _assign(self, rec: TaskRecord, messenger: str) -> bool:
         op = self.op
