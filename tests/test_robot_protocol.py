@@ -215,19 +215,21 @@ def test_a_relay_whose_anchor_it_cannot_reach_holds_the_nearest_place_it_can():
     assert any(e.kind == "anchor_moved" for e in r.log.drain())
 
 
-def test_a_relay_whose_anchor_it_cannot_reach_holds_a_place_that_sees_both_neighbours():
+def test_a_relay_whose_anchor_it_cannot_reach_holds_a_place_that_keeps_both_links():
     """The nearest reachable place to an anchor off the graph may lie behind
     a corner from a chain neighbour (as the operator's did in a soak run);
-    the relay then holds the nearest place linked to the members below and
-    above it, as the roles it holds place them."""
+    the relay then holds the nearest place that sees the members below and
+    above it, as the roles it holds place them, by links no longer than the
+    planned ones (a re-planned chain keeps them short where links flicker)."""
+    from flykites.agents.base import LINK_SLACK_M, keeps_links
     from flykites.agents.interface import NavigateTo, Pose
     from flykites.agents.packets import RelayAssignment
     r = robot("robot_3", "robot_2", "robot_4", cells=100)
     r.knowledge.data[:] = 0
     r.knowledge.data[0, :] = 100                        # the south wall
-    r.knowledge.data[1:6, 60] = 100                     # a stub wall 0.5 m high at x = 6 m
+    r.knowledge.data[1:17, 60] = 100                    # a stub wall 1.6 m high at x = 6 m
     r.knowledge.version += 1
-    anchor, below, above = (5.0, 0.05), (2.0, 0.4), (7.0, 0.4)
+    anchor, below, above = (5.0, 0.05), (2.0, 2.5), (7.0, 2.5)
     chain = ("robot_7", "robot_3", "robot_5")
     r.relays[(4, "robot_7")] = RelayAssignment(4, "robot_7", below, 0, chain, 10.0)
     r.relays[(4, "robot_5")] = RelayAssignment(4, "robot_5", above, 2, chain, 10.0)
@@ -235,18 +237,23 @@ def test_a_relay_whose_anchor_it_cannot_reach_holds_a_place_that_sees_both_neigh
     r.mode = "transition"
     r.here, r.now = (4.0, 3.0), 20.0
     r.role_taken_s = 15.0
-    linked = r.knowledge.link_test(0.95)
+    linked = r.knowledge.link_test()
     nearest = r._nearest_reachable(anchor)
     assert nearest is not None and not linked(nearest, above)    # the old choice: no line of sight up
     actions = []
     r._relay_move(SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(4.0, 3.0, 0.0)), actions)
     held = r.role.anchor
     assert held != nearest and linked(held, above) and linked(held, below) and math.dist(held, anchor) <= 2.0
+    for q in (below, above):
+        assert math.dist(held, q) <= math.dist(anchor, q) + LINK_SLACK_M
     assert any(isinstance(a, NavigateTo) and a.goal == held for a in actions)
+    # A place that sees a neighbour but lengthens the link does not keep it.
+    assert linked((4.0, 1.0), (2.0, 4.0)) and not keeps_links((4.0, 1.0), (3.0, 1.5), [(2.0, 4.0)], linked)
+    assert keeps_links((3.0, 1.5), (4.0, 1.0), [(2.0, 4.0)], linked)
     del r.relays[(4, "robot_5")]                        # a neighbour's role we do not hold is left out
     r.role = r.relays[(4, "robot_3")]
     assert r._nearest_linked_place(r.role, anchor) == r.driver.nearest_reachable(
-        r.here, anchor, r.now, prefer=lambda p: linked(p, below))
+        r.here, anchor, r.now, prefer=lambda p: keeps_links(p, anchor, [below], linked))
 
 
 def test_a_relay_whose_anchor_lies_off_its_map_drives_to_the_known_place_nearest_to_it():

@@ -24,6 +24,7 @@ Point = Tuple[float, float]
 
 AT_POINT_M = 0.6          # "at" a goal or a meeting point
 LINK_MARGIN = 0.95        # chain places are linked within 95 % of the link range
+LINK_SLACK_M = 0.1        # a place held instead of a planned one may lengthen a link by this much
 
 
 def _goal_key(goal: Point) -> Point:
@@ -59,6 +60,18 @@ class ScannedGoals:
 
 def distance(a: Point, b: Point) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+def keeps_links(place: Point, planned: Point, neighbours: Sequence[Point],
+                linked: Callable[[Point, Point], bool]) -> bool:
+    """Whether ``place`` [m], held instead of the ``planned`` one, keeps its
+    links to every neighbour place: ``linked`` on the map, and no longer
+    than the planned link (+ LINK_SLACK_M).  A re-planned chain's links are
+    kept short on purpose (flickering links, TIGHT_LINK_MARGIN of the task
+    desk); the link range alone let a relay lengthen one to 4.3 m, where
+    links flicker, and the true chain never held T_k (soak run cave_fingers 10)."""
+    return all(linked(place, q) and distance(place, q) <= distance(planned, q) + LINK_SLACK_M
+               for q in neighbours)
 
 
 class MapKnowledge:

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..config import Config
 from ..nav import GraphPool
-from .base import Driver, EventLog, MapKnowledge, distance
+from .base import Driver, EventLog, MapKnowledge, distance, keeps_links
 from .interface import OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send
 from .packets import ChainPing, DataExchange, OperatorState, RobotState, TaskNews, as_pairs
 from .task_desk import DeskOptions, TaskDesk
@@ -332,9 +332,9 @@ class FlyKitesOperator:
             # speed_spread 0.05: its relay gave up 960 s after reaching its anchor).
             prefer = None
             if self._walk_link_to is not None:
-                linked, _ = self.desk.linked_on_map()
+                linked = self.knowledge.link_test()
                 top = self._walk_link_to
-                prefer = lambda place: linked(place, top)    # noqa: E731
+                prefer = lambda place: keeps_links(place, target, (top,), linked)    # noqa: E731
             alt = self.driver.nearest_reachable(self.here, target, self.now, prefer=prefer)
             action = self.driver.go(self.here, alt, self.now) if alt is not None else None
             if action is None:

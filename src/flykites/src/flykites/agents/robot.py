@@ -27,7 +27,7 @@ import numpy as np
 from ..config import Config
 from ..nav import GraphPool
 from ..spread.coordination import EXCHANGE_S, next_meeting
-from .base import AT_POINT_M, LINK_MARGIN, Driver, EventLog, MapKnowledge, ScannedGoals, distance
+from .base import AT_POINT_M, Driver, EventLog, MapKnowledge, ScannedGoals, distance, keeps_links
 from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
 from .packets import (CLOSED_STATUSES, ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState,
                       PlanEvent, RelayAssignment, RingChange, RobotState, TaskNews, as_pairs)
@@ -935,16 +935,16 @@ class FlyKitesRobot:
 
     def _nearest_linked_place(self, role: RelayAssignment, anchor: Point) -> Optional[Point]:
         """The reachable place within 2 m of an ``anchor`` we cannot reach
-        that is linked on our map to both chain neighbours' places (the
-        nearest such), else the nearest reachable one; None if none.  The
-        nearest alone may lie behind a corner from a neighbour (the
-        operator's place did: soak run cave_fingers 10).  Not in the paper."""
+        that keeps both links to the chain neighbours' places (the nearest
+        such, see :func:`keeps_links`), else the nearest reachable one; None
+        if none.  The nearest alone may lie behind a corner from a neighbour
+        (the operator's place did: soak run cave_fingers 10).  Not in the paper."""
         places = self._chain_neighbour_places(role)
         if not places:
             return self._nearest_reachable(anchor)
-        linked = self.knowledge.link_test(LINK_MARGIN)
+        linked = self.knowledge.link_test()
         return self.driver.nearest_reachable(self.here, anchor, self.now,
-                                             prefer=lambda p: all(linked(p, q) for q in places))
+                                             prefer=lambda p: keeps_links(p, anchor, places, linked))
 
     def _waited_out(self, since_s: float) -> bool:
         """More than RELAY_GIVE_UP_T_H x T_h have passed since ``since_s``."""
