@@ -105,32 +105,6 @@ def test_an_unechoed_announcement_is_replaced_after_t_h_not_before():
     assert op.state.stamp_s == op.now and op._pending_walk is None
 
 
-def test_an_announcement_our_answer_carried_away_is_walked_after_t_h_without_an_echo():
-    """The robot that took the announced target left, and every robot that
-    holds it heads for the new place, not for us, so no echo comes (cave,
-    seed 15, speed_spread 0.02: nobody reached the operator for 840 s).
-    After T_h the operator walks there; an announcement no answer carried
-    is not walked."""
-    from flykites.agents.interface import NavigateTo, NavStatus
-    for carried in (True, False):
-        op = operator_in_corridor(known_m=30.0)
-        _ring_robot_visits(op, op.now)
-        op._after_update("robot_1")
-        told = op.state
-        if carried:
-            op.last_reply["robot_1"] = op.now         # our answer to its visit (as step sends it)
-        here = op.here
-        assert _step_at(op, here, NavStatus.IDLE, 30.0) == [] and op.target == here
-        actions = _step_at(op, here, NavStatus.IDLE, op.config.return_latency_s - 30.0)
-        walked = [a for a in actions if isinstance(a, NavigateTo)]
-        if carried:
-            assert len(walked) == 1 and op.target == told.target and op._announced is None
-            assert any(e.kind == "operator_walk_unechoed" for e in op.log.drain())
-            assert op.state == told                   # the fleet's news stays true
-        else:
-            assert walked == [] and op.target == here and op._announced == told.target
-
-
 def test_a_walk_the_operator_is_asked_for_starts_at_once():
     op = operator_in_corridor(known_m=30.0)
     _ring_robot_visits(op, op.now)

@@ -96,7 +96,6 @@ class FlyKitesOperator:
             self.log.add(self.now, "operator_update", robot=src)
             self._after_update(src)
         self._drop_announcement_for_chains()
-        self._walk_unechoed()
         for src in sorted(set(updated)):
             if self.now - self.last_reply.get(src, -math.inf) >= REPLY_COOLDOWN_S:
                 actions.append(Send(Packet(OPERATOR, src, self.data_packet(src))))
@@ -292,22 +291,6 @@ class FlyKitesOperator:
         self.state = OperatorState(self.here, self.target, self.now)
         self.log.add(self.now, "operator_announce_dropped")
 
-    def _walk_unechoed(self) -> None:
-        """An announced walk whose answer left with a robot but that nobody
-        echoed for T_h: walk anyway (not in the paper).  The robot that took
-        it spreads it, and every robot that holds it heads for the new
-        place, not for us: waiting for an echo there left the operator
-        unvisited from 791.5 to 1635.0 s (cave, seed 15, speed_spread 0.02),
-        its search guesses being no newer than the announcement."""
-        if self._announced is None or self.now - self.state.stamp_s < self.config.return_latency_s:
-            return
-        if not any(t >= self.state.stamp_s for t in self.last_reply.values()):
-            return      # nobody took it: it stays ours alone, and the fleet looks for us here
-        self.log.add(self.now, "operator_walk_unechoed", target=self._announced)
-        self.target = self._pending_walk = self._announced
-        self._walk_link_to = None
-        self._announced = None
-
     def _announce(self, target: Point) -> None:
         """A walk of our own choosing (III-B3 (II)): tell ``target`` in our
         answers, but start walking only once a robot's data echoes it (see
@@ -316,8 +299,7 @@ class FlyKitesOperator:
         when it walked away on such a visit.  Until the echo we stay where
         we stood, where robots that heard the target but miss us look too
         (:meth:`FlyKitesRobot._search_operator`).  An announcement nobody
-        echoed for T_h is replaced by the next one, or, if our answer
-        carried it to a robot, walked (:meth:`_walk_unechoed`)."""
+        echoed for T_h is replaced by the next one."""
         target = (float(target[0]), float(target[1]))
         # self.target (where the desk plans chains from) moves only with the
         # walk: until then we stand where the walk under way ends (here when
