@@ -146,9 +146,8 @@ def test_a_robot_looks_for_the_operator_where_it_stood_when_it_announced_its_wal
     r.here = (14.0, 14.0)
     r.states["robot_5"] = RobotState("robot_5", (15.0, 2.0), robot_news_s, "spread")
     r._search_operator()
-    assert r.operator.target == (14.0, 14.0)
-    r._search_operator()
-    assert r.operator.target == (4.0, 14.0)
+    assert r.operator.target == (4.0, 14.0)         # missed at the told target: where it told it, at once
+    assert r.operator_heard.target == (14.0, 14.0)   # a guess, the news stays
     r.here = (4.0, 14.0)
     r._search_operator()
     r._search_operator()
@@ -808,9 +807,15 @@ def test_after_a_short_walk_a_robot_looks_where_the_operator_stood_before_newer_
     r.here = target
     r.tasks[2] = TaskNews(2, (60.0, 40.0), "robot_7", 1.0, "discovered", stamp_s=200.0)
     r._search_operator()
+    if first == "stood":
+        # A walk of its own that may never have begun (cave, seed 15,
+        # speed_spread 0.02: nobody reached the operator for 840 s while
+        # every messenger went to the told target): where it stood, at once.
+        assert r.operator.target == stood
+        return
     assert r.operator.target == target              # the first miss: wait here
     r._search_operator()
-    assert r.operator.target == (stood if first == "stood" else (60.0, 40.0))
+    assert r.operator.target == (60.0, 40.0)
 
 
 def _replan_setup(name: str):
