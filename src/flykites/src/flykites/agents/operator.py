@@ -325,11 +325,12 @@ class FlyKitesOperator:
             # can reach, as a relay does (FlyKitesRobot._relay_move).  Else,
             # on soak run cave_fingers 10, the operator stayed 4.5 m from a
             # task robot, a link that came and went, under a chain re-planned
-            # for 3.5 m.  Not in the paper.  Of such places, one that still
-            # sees the chain's top member on our map comes first: the nearest
-            # one, 0.21 m off, had no line of sight to the last relay 2.3 m
-            # away, and the chain never stood (the same map and seed with
-            # speed_spread 0.05: its relay gave up 960 s after reaching its anchor).
+            # for 3.5 m.  Not in the paper.  Of such places, one that keeps
+            # the link to the chain's top member (base.keeps_links) comes
+            # first: the nearest one, 0.21 m off, had no line of sight to the
+            # last relay 2.3 m away, and the chain never stood (the same map
+            # and seed with speed_spread 0.05: its relay gave up 960 s after
+            # reaching its anchor).
             prefer = None
             if self._walk_link_to is not None:
                 linked = self.knowledge.link_test()

@@ -505,13 +505,13 @@ class FlyKitesRobot:
         if self.operator is heard and distance(place, tuple(heard.target)) <= far and \
                 far < distance(stood, place) <= 2.0 * self.config.operator_step_m and \
                 not any(distance(stood, q) <= far for q in self.searched):
-            # We missed it where it told it would walk, a short walk of its
-            # own (an announcement, III-B3 (II)): the walk may never have
-            # begun (it starts on an echo from a robot, and the robots that
-            # heard of it come here, not to it), so it waits where it told
-            # it: look there at once.  Waiting here first left an operator
-            # unvisited from 791.5 to 1635.0 s (cave, seed 15, speed_spread
-            # 0.02).  Not in the paper.
+            # We missed it at the target of a short walk of its own (an
+            # announcement, III-B3 (II)): the walk may never have begun (it
+            # starts on an echo from a robot, and the robots that heard of
+            # it come here, not to it), so the operator may still stand
+            # where it told the walk: look there at once.  Waiting here
+            # first left an operator unvisited from 791.5 to 1635.0 s
+            # (cave, seed 15, speed_spread 0.02).  Not in the paper.
             self.missed_at.append(place)
             self.searched.append(place)
             self.operator = OperatorState(stood, stood, heard.stamp_s)
