@@ -121,7 +121,6 @@ def claim_sightings(truth, name: str, xy: Point, tasks: Sequence[Tuple[int, Poin
     return found
 
 
-
 def initial_bodies(order: Sequence[str], starts: Dict[str, Point], config: Config,
                    seed: int) -> Dict[str, Body]:
     """name -> :class:`Body` at its start (m), in ``order``: robots at their
