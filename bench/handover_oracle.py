@@ -1,0 +1,123 @@
+#!/usr/bin/env python3
+"""What knowing who already holds the relay decision would be worth.
+
+Stage I of III-C1 keeps a relay's next meeting with its ring successor (and
+with a predecessor in the same chain) to hand the decision on, then the
+relay drives to its anchor.  The relay skips that meeting only when the
+fleet's data shows the partner has the decision (``_knows_decision``); most
+partners already have it from someone else by then, or have re-linked the
+ring without us, and the relay learns that only by waiting
+``meeting_wait_s`` at the meeting point.
+
+This benchmark runs each mission twice: once as FlyKites is, once with an
+*oracle* that no robot can have: a relay also skips a kept meeting when the
+partner's true state says it holds a role of that decision (a chain
+member) or no longer has us as a ring neighbour (the ring repair reached
+it).  The difference bounds what any smarter handover rule could gain.
+
+Prints, per world, the medians (and T3's mean) of both variants and the
+oracle's wins and losses by seed with a two-sided sign test.
+
+Usage: .venv/bin/python bench/handover_oracle.py WORLD... [--seeds 20] [--first 0] [--workers 2]
+"""
+
+import argparse
+import multiprocessing
+import statistics
+import sys
+from typing import Dict, List, Tuple
+
+from flykites.agents import robot as robot_module
+from flykites.eval.paired import sign_test_p
+from flykites.sim.mission import run_mission
+from flykites.world.model import load_world
+from flykites.world.tasks import load_tasks
+
+#: metric name -> (label, lower is better)
+METRICS = {"finish_time_s": "finish [s]", "avg_task_latency_s": "avg. latency [s]",
+           "max_task_latency_s": "max. latency [s]", "mean_t3_s": "mean T3 [s]",
+           "exploration_time_s": "fleet exploration [s]", "operator_map_time_s": "operator map [s]"}
+
+_paper_rule = robot_module.FlyKitesRobot._knows_decision
+_true_agents: Dict[str, object] = {}
+
+
+def _oracle_rule(self, partner: str) -> bool:
+    """The paper's rule, or the partner's true state (see the module doc)."""
+    if _paper_rule(self, partner):
+        return True
+    other = _true_agents.get(partner)
+    role = self.role
+    if role is None or other is None:
+        return False
+    if partner in role.chain:
+        return other.role is not None and other.role.stamp_s >= role.stamp_s
+    return self.name not in (other.pred, other.succ)
+
+
+def one_mission(job: Tuple[str, int, bool]) -> Tuple[str, int, bool, Dict[str, float]]:
+    """Run one FlyKites mission (world path, seed, with the oracle?) and return its figures."""
+    world_path, seed, oracle = job
+    world = load_world(world_path)
+    tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
+    robot_module.FlyKitesRobot._knows_decision = _oracle_rule if oracle else _paper_rule
+    _true_agents.clear()
+
+    def watch(engine) -> None:
+        if not _true_agents:
+            _true_agents.update(engine.agents)
+
+    try:
+        res = run_mission(world, method="flykites", robots=8, seed=seed, tasks=tasks,
+                          time_limit_s=6000.0, on_step=watch)
+    finally:
+        robot_module.FlyKitesRobot._knows_decision = _paper_rule
+    m = res.metrics
+    t3 = [t["stages"]["T3"] for t in m["tasks"] if t["stages"].get("T3") is not None]
+    figures = {k: float(m[k]) for k in METRICS if k in m and m[k] is not None}
+    figures["mean_t3_s"] = statistics.mean(t3) if t3 else float("nan")
+    figures["task_completion_pct"] = float(m["task_completion_pct"])
+    return world_path, seed, oracle, figures
+
+
+def table(world_path: str, runs: Dict[Tuple[int, bool], Dict[str, float]], seeds: List[int]) -> str:
+    lines = [f"### {world_path}, seeds {seeds[0]}-{seeds[-1]}", "",
+             "| figure | paper rule, median | oracle, median | oracle better - worse (p) |",
+             "|---|---:|---:|---|"]
+    for key, label in METRICS.items():
+        base = [runs[(s, False)][key] for s in seeds]
+        other = [runs[(s, True)][key] for s in seeds]
+        wins = sum(1 for b, o in zip(base, other) if o < b)
+        losses = sum(1 for b, o in zip(base, other) if o > b)
+        if key == "mean_t3_s":
+            cells = (f"{statistics.mean(base):.1f} (mean)", f"{statistics.mean(other):.1f} (mean)")
+        else:
+            cells = (f"{statistics.median(base):.1f}", f"{statistics.median(other):.1f}")
+        lines.append(f"| {label} | {cells[0]} | {cells[1]} | {wins} - {losses} (p = {sign_test_p(wins, losses):.3f}) |")
+    done = [runs[(s, o)]["task_completion_pct"] for s in seeds for o in (False, True)]
+    lines.append("")
+    lines.append(f"Task completion: {min(done):.0f}-{max(done):.0f} % in all {len(done)} missions.")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("worlds", nargs="+", help="world files, each with its .tasks.yaml beside it")
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--first", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    seeds = list(range(args.first, args.first + args.seeds))
+    jobs = [(w, s, o) for w in args.worlds for s in seeds for o in (False, True)]
+    results: Dict[str, Dict[Tuple[int, bool], Dict[str, float]]] = {w: {} for w in args.worlds}
+    with multiprocessing.Pool(args.workers) as pool:
+        for i, (w, s, o, figures) in enumerate(pool.imap_unordered(one_mission, jobs), 1):
+            results[w][(s, o)] = figures
+            print(f"\r{i}/{len(jobs)} missions", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    print("\n\n".join(table(w, results[w], seeds) for w in args.worlds))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
