@@ -15,13 +15,20 @@ partner's true state says it holds a role of that decision (a chain
 member) or no longer has us as a ring neighbour (the ring repair reached
 it).  The difference bounds what any smarter handover rule could gain.
 
+With ``--variant no-handover-map`` the second run instead keeps the
+paper's rule but strips the map from a relay's data at a meeting with a
+robot outside its chain (the ring-repair handovers): it measures how much
+the map that relay brings from the operator helps the spread robots.
+
 Prints, per world, the medians (and T3's mean) of both variants and the
 oracle's wins and losses by seed with a two-sided sign test.
 
 Usage: .venv/bin/python bench/handover_oracle.py WORLD... [--seeds 20] [--first 0] [--workers 2]
+       [--variant oracle|no-handover-map]
 """
 
 import argparse
+import dataclasses
 import multiprocessing
 import statistics
 import sys
@@ -39,6 +46,7 @@ METRICS = {"finish_time_s": "finish [s]", "avg_task_latency_s": "avg. latency [s
            "exploration_time_s": "fleet exploration [s]", "operator_map_time_s": "operator map [s]"}
 
 _paper_rule = robot_module.FlyKitesRobot._knows_decision
+_paper_packet = robot_module.FlyKitesRobot.data_packet
 _true_agents: Dict[str, object] = {}
 
 
@@ -55,12 +63,23 @@ def _oracle_rule(self, partner: str) -> bool:
     return self.name not in (other.pred, other.succ)
 
 
-def one_mission(job: Tuple[str, int, bool]) -> Tuple[str, int, bool, Dict[str, float]]:
-    """Run one FlyKites mission (world path, seed, with the oracle?) and return its figures."""
-    world_path, seed, oracle = job
+def _packet_without_handover_map(self, meeting_with: str = "", to: str = ""):
+    """The paper's data packet, without the map when a relay sends it to a robot outside its chain."""
+    data = _paper_packet(self, meeting_with, to)
+    if self.role is not None and to and to != "operator" and to not in self.role.chain:
+        data = dataclasses.replace(data, map=None)
+    return data
+
+
+def one_mission(job: Tuple[str, int, bool, str]) -> Tuple[str, int, bool, Dict[str, float]]:
+    """Run one FlyKites mission (world path, seed, with the variant?, variant name); return its figures."""
+    world_path, seed, changed, variant = job
     world = load_world(world_path)
     tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
-    robot_module.FlyKitesRobot._knows_decision = _oracle_rule if oracle else _paper_rule
+    if changed and variant == "oracle":
+        robot_module.FlyKitesRobot._knows_decision = _oracle_rule
+    if changed and variant == "no-handover-map":
+        robot_module.FlyKitesRobot.data_packet = _packet_without_handover_map
     _true_agents.clear()
 
     def watch(engine) -> None:
@@ -72,17 +91,18 @@ def one_mission(job: Tuple[str, int, bool]) -> Tuple[str, int, bool, Dict[str, f
                           time_limit_s=6000.0, on_step=watch)
     finally:
         robot_module.FlyKitesRobot._knows_decision = _paper_rule
+        robot_module.FlyKitesRobot.data_packet = _paper_packet
     m = res.metrics
     t3 = [t["stages"]["T3"] for t in m["tasks"] if t["stages"].get("T3") is not None]
     figures = {k: float(m[k]) for k in METRICS if k in m and m[k] is not None}
     figures["mean_t3_s"] = statistics.mean(t3) if t3 else float("nan")
     figures["task_completion_pct"] = float(m["task_completion_pct"])
-    return world_path, seed, oracle, figures
+    return world_path, seed, changed, figures
 
 
-def table(world_path: str, runs: Dict[Tuple[int, bool], Dict[str, float]], seeds: List[int]) -> str:
+def table(world_path: str, runs: Dict[Tuple[int, bool], Dict[str, float]], seeds: List[int], variant: str) -> str:
     lines = [f"### {world_path}, seeds {seeds[0]}-{seeds[-1]}", "",
-             "| figure | paper rule, median | oracle, median | oracle better - worse (p) |",
+             f"| figure | paper rule, median | {variant}, median | {variant} better - worse (p) |",
              "|---|---:|---:|---|"]
     for key, label in METRICS.items():
         base = [runs[(s, False)][key] for s in seeds]
@@ -106,16 +126,17 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--variant", choices=("oracle", "no-handover-map"), default="oracle")
     args = ap.parse_args(argv)
     seeds = list(range(args.first, args.first + args.seeds))
-    jobs = [(w, s, o) for w in args.worlds for s in seeds for o in (False, True)]
+    jobs = [(w, s, o, args.variant) for w in args.worlds for s in seeds for o in (False, True)]
     results: Dict[str, Dict[Tuple[int, bool], Dict[str, float]]] = {w: {} for w in args.worlds}
     with multiprocessing.Pool(args.workers) as pool:
         for i, (w, s, o, figures) in enumerate(pool.imap_unordered(one_mission, jobs), 1):
             results[w][(s, o)] = figures
             print(f"\r{i}/{len(jobs)} missions", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
-    print("\n\n".join(table(w, results[w], seeds) for w in args.worlds))
+    print("\n\n".join(table(w, results[w], seeds, args.variant) for w in args.worlds))
     return 0
 
 
