@@ -16,15 +16,17 @@ member) or no longer has us as a ring neighbour (the ring repair reached
 it).  The difference bounds what any smarter handover rule could gain.
 
 With ``--variant no-handover-map`` the second run instead keeps the
-paper's rule but strips the map from a relay's data at a meeting with a
-robot outside its chain (the ring-repair handovers): it measures how much
-the map that relay brings from the operator helps the spread robots.
+paper's rule but strips the map from a relay's data at a planned meeting
+with a robot outside its chain (a ring-repair handover; chance encounters
+keep it): it measures how much the map that relay brings from the
+operator helps the spread robots.  ``--variant no-relay-map`` strips it at
+chance encounters with such robots too.
 
 Prints, per world, the medians (and T3's mean) of both variants and the
 oracle's wins and losses by seed with a two-sided sign test.
 
 Usage: .venv/bin/python bench/handover_oracle.py WORLD... [--seeds 20] [--first 0] [--workers 2]
-       [--variant oracle|no-handover-map]
+       [--variant oracle|no-handover-map|no-relay-map]
 """
 
 import argparse
@@ -63,12 +65,23 @@ def _oracle_rule(self, partner: str) -> bool:
     return self.name not in (other.pred, other.succ)
 
 
-def _packet_without_handover_map(self, meeting_with: str = "", to: str = ""):
-    """The paper's data packet, without the map when a relay sends it to a robot outside its chain."""
+def _strip_relay_map(self, meeting_with: str, to: str, planned_only: bool):
+    """The paper's data packet, without the map when a relay sends it to a
+    robot outside its chain: at planned meetings only (the handovers), or
+    at chance encounters too."""
     data = _paper_packet(self, meeting_with, to)
-    if self.role is not None and to and to != "operator" and to not in self.role.chain:
+    if self.role is not None and to and to != "operator" and to not in self.role.chain and \
+            (meeting_with == to or not planned_only):
         data = dataclasses.replace(data, map=None)
     return data
+
+
+def _packet_without_handover_map(self, meeting_with: str = "", to: str = ""):
+    return _strip_relay_map(self, meeting_with, to, planned_only=True)
+
+
+def _packet_without_relay_map(self, meeting_with: str = "", to: str = ""):
+    return _strip_relay_map(self, meeting_with, to, planned_only=False)
 
 
 def one_mission(job: Tuple[str, int, bool, str]) -> Tuple[str, int, bool, Dict[str, float]]:
@@ -80,6 +93,8 @@ def one_mission(job: Tuple[str, int, bool, str]) -> Tuple[str, int, bool, Dict[s
         robot_module.FlyKitesRobot._knows_decision = _oracle_rule
     if changed and variant == "no-handover-map":
         robot_module.FlyKitesRobot.data_packet = _packet_without_handover_map
+    if changed and variant == "no-relay-map":
+        robot_module.FlyKitesRobot.data_packet = _packet_without_relay_map
     _true_agents.clear()
 
     def watch(engine) -> None:
@@ -126,7 +141,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--variant", choices=("oracle", "no-handover-map"), default="oracle")
+    ap.add_argument("--variant", choices=("oracle", "no-handover-map", "no-relay-map"), default="oracle")
     args = ap.parse_args(argv)
     seeds = list(range(args.first, args.first + args.seeds))
     jobs = [(w, s, o, args.variant) for w in args.worlds for s in seeds for o in (False, True)]
