@@ -139,3 +139,30 @@ def test_a_second_ring_change_in_one_step_reaches_a_robot_that_applied_the_first
     robot._apply_ring_change(issued)                             # heard later, from a messenger
     assert robot.succ == "robot_6" and robot._event_with("robot_1") is None
     assert robot._event_with("robot_6") is not None
+
+
+def split_ring(op: FlyKitesOperator) -> None:
+    """The operator counts robot_1..robot_4 on the ring in the order 1, 3, 2,
+    4, but the robots report two cycles of two: 1 <-> 2 and 3 <-> 4 (a
+    re-insertion whose ring change has reached only some of them)."""
+    for name, other in (("robot_1", "robot_2"), ("robot_2", "robot_1"), ("robot_3", "robot_4"), ("robot_4", "robot_3")):
+        op.states[name] = RobotState(name, (2.0, 1.0), op.now, "spread", (), other, other)
+    op.desk.ring = ["robot_1", "robot_3", "robot_2", "robot_4"]
+
+
+def test_relays_follow_the_ring_the_robots_report_when_it_has_robots_enough():
+    op = corridor_operator(("robot_1", "robot_2", "robot_3", "robot_4"))
+    split_ring(op)
+    assert op.desk._candidates("robot_1", 2, set()) == ["robot_1", "robot_2"]
+
+
+def test_a_reported_ring_too_short_for_the_chain_gives_way_to_the_operators_ring():
+    # The messenger is the task robot (excluded) and its reported cycle holds
+    # one other robot; the chain needs two: before, no relay was assigned and
+    # the task robot left without its decision (cave, seed 11).
+    op = corridor_operator(("robot_1", "robot_2", "robot_3", "robot_4"))
+    split_ring(op)
+    assert op.desk._candidates("robot_1", 2, {"robot_1"}) == ["robot_3", "robot_2"]
+    assert op.desk._candidates("robot_1", 3, set()) == ["robot_1", "robot_3", "robot_2"]
+    # Not enough free robots on either ring: none.
+    assert op.desk._candidates("robot_1", 4, {"robot_1"}) == []

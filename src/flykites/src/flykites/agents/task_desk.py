@@ -971,18 +971,24 @@ class TaskDesk:
                       and self.op.now - self.op.returns.get(n, -math.inf) <= horizon]
             if len(recent) >= count:
                 return recent
-        ring = self._reported_ring(messenger) or self.ring
-        if messenger in ring and messenger not in exclude:
+        # The ring as the robots report it first, then the operator's: a
+        # reported ring can be a short cycle split off the operator's (a
+        # re-insertion whose ring change has reached only some robots) with
+        # too few robots for the chain.  The decision also travels in any
+        # robot's data, so the operator's order serves then (cave, seed 11:
+        # the task robot stood here with its news, and the chain was
+        # decided only after it had left, on the next messenger).
+        reported = self._reported_ring(messenger)
+        for ring in [r for r in (reported, self.ring) if r is not None and messenger in r]:
             try:
-                return [messenger] + relay_robots_after(messenger, ring, count - 1,
-                                                        exclude=exclude | {messenger})
-            except ValueError:
-                return []
-        if messenger in ring:
-            try:
+                if messenger not in exclude:
+                    return [messenger] + relay_robots_after(messenger, ring, count - 1,
+                                                            exclude=exclude | {messenger})
                 return relay_robots_after(messenger, ring, count, exclude=exclude)
             except ValueError:
-                return []
+                continue
+        if messenger in self.ring:
+            return []
         free = [n for n in self.ring + self.waiting if n not in exclude]
         return free if len(free) >= count else []
 
