@@ -957,9 +957,10 @@ class TaskDesk:
                    operator_moves=op_target is not None)
 
     def _candidates(self, messenger: str, count: int, exclude: Set[str]) -> List[str]:
-        """III-B2: the messenger and the robots that follow it on the ring,
-        none of ``exclude`` (:meth:`_unfree`).  A messenger off the ring (it
-        is rejoining) offers the free robots in ring order instead; the
+        """III-B2: the messenger and the robots that follow it on the ring
+        (as the robots report it, else as the operator records it), none of
+        ``exclude`` (:meth:`_unfree`).  A messenger off the ring (it is
+        rejoining) offers the free robots in ring order instead; the
         bottleneck assignment then picks among them."""
         if count <= 0:
             return []
