@@ -42,7 +42,7 @@ from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
 from flykites.world.tasks import load_tasks
 
-#: metric name -> (label, lower is better)
+#: metric name -> its label in the table (lower is better for all of them)
 METRICS = {"finish_time_s": "finish [s]", "avg_task_latency_s": "avg. latency [s]",
            "max_task_latency_s": "max. latency [s]", "mean_t3_s": "mean T3 [s]",
            "exploration_time_s": "fleet exploration [s]", "operator_map_time_s": "operator map [s]"}

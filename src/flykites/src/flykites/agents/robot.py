@@ -500,11 +500,11 @@ class FlyKitesRobot:
         replaces it."""
         far = self.config.link_range_m
         place = self._operator_point()
-        heard = self.operator_heard
-        stood = tuple(heard.point)
-        if self.operator is heard and distance(place, tuple(heard.target)) <= far and \
-                far < distance(stood, place) <= 2.0 * self.config.operator_step_m and \
-                not any(distance(stood, q) <= far for q in self.searched):
+        news = self.operator_heard
+        told_from = tuple(news.point)
+        if self.operator is news and distance(place, tuple(news.target)) <= far and \
+                far < distance(told_from, place) <= 2.0 * self.config.operator_step_m and \
+                not any(distance(told_from, q) <= far for q in self.searched):
             # We missed it at the target of a short walk of its own (an
             # announcement, III-B3 (II)): the walk may never have begun (it
             # starts on an echo from a robot, and the robots that heard of
@@ -514,8 +514,8 @@ class FlyKitesRobot:
             # (cave, seed 15, speed_spread 0.02).  Not in the paper.
             self.missed_at.append(place)
             self.searched.append(place)
-            self.operator = OperatorState(stood, stood, heard.stamp_s)
-            self.log.add(self.now, "operator_search", point=stood, announced=True)
+            self.operator = OperatorState(told_from, told_from, news.stamp_s)
+            self.log.add(self.now, "operator_search", point=told_from, announced=True)
             return
         if not any(distance(place, q) <= far for q in self.missed_at):
             self.missed_at.append(place)
