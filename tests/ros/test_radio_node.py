@@ -189,3 +189,56 @@ def test_radio_node_wall_line_of_sight_and_range(radio):
                                             {"case": "control-2"}]
     assert radio.proc.alive(), radio.proc.log()
     assert all(m.src == "robot_1" for m in radio.rx["operator"].snapshot())
+
+
+class _FakeRospy:
+    """Just what RadioNode._publish touches."""
+
+    class ROSException(Exception):
+        pass
+
+    def __init__(self):
+        self.down = False
+
+    def is_shutdown(self):
+        return self.down
+
+
+class _ClosingTopic:
+    """A publisher whose topic rospy closes at shutdown, as a timer still running then sees it."""
+
+    def __init__(self, fake):
+        self.fake, self.sent = fake, []
+
+    def publish(self, msg):
+        if self.fake.down:
+            raise self.fake.ROSException("topic was closed during publish()")
+        self.sent.append(msg)
+
+
+def test_publish_goes_quiet_at_shutdown_but_not_before():
+    from flykites.ros.radio_node import RadioNode
+    node = RadioNode.__new__(RadioNode)       # no master: only the publishing rule is under test
+    fake = _FakeRospy()
+    node._rospy = fake
+    topic = _ClosingTopic(fake)
+    node._publish(topic, "a")
+    assert topic.sent == ["a"]
+    fake.down = True
+    node._publish(topic, "b")                 # shutting down: dropped, no traceback
+    assert topic.sent == ["a"]
+
+    class Broken(_ClosingTopic):
+        def publish(self, msg):
+            raise self.fake.ROSException("a real fault")
+
+    class ClosedMidway(_ClosingTopic):
+        def publish(self, msg):
+            self.fake.down = True             # shutdown begins while the message is on its way
+            super().publish(msg)
+
+    fake.down = False
+    node._publish(ClosedMidway(fake), "c")    # no traceback either
+    fake.down = False
+    with pytest.raises(_FakeRospy.ROSException):
+        node._publish(Broken(fake), "d")      # a fault while running still surfaces

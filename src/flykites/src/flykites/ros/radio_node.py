@@ -143,7 +143,7 @@ class RadioNode:
         if model is None:
             return
         for receiver, packet in deliver([msg], positions, model.linked):
-            self._rx[receiver].publish(packet)
+            self._publish(self._rx[receiver], packet)
 
     def _on_timer(self, _event) -> None:
         model, positions = self._snapshot()
@@ -154,7 +154,19 @@ class RadioNode:
             if name in self._nbr:
                 msg = self._Neighbours(names=heard)
                 msg.header.stamp = now
-                self._nbr[name].publish(msg)
+                self._publish(self._nbr[name], msg)
+
+    def _publish(self, publisher, msg) -> None:
+        """Publish, but not once the node shuts down: a timer or a callback
+        still running then found its topic closed and printed a traceback at
+        the end of every launch (``ROSException: topic was closed``)."""
+        if self._rospy.is_shutdown():
+            return
+        try:
+            publisher.publish(msg)
+        except self._rospy.ROSException:
+            if not self._rospy.is_shutdown():
+                raise
 
 
 def main(argv: Optional[Sequence[str]] = None) -> None:
