@@ -239,11 +239,16 @@ def test_flaky_chains_get_short_links_and_the_tasks_are_served(rooms_world):
     for task in m["tasks"]:
         anchors = [tuple(a) for a in tightened[task["id"]].get("anchors")]
         assert all(math.dist(a, b) <= reach + 1e-6 for a, b in zip(anchors, anchors[1:]))
-        # When the task was completed the chain (task robot, relays and the
-        # operator, who walked to its new place) stood on those anchors.
+        # When the task was completed the planned chain (task robot, relays
+        # and the operator, who walked to its new place) stood on those
+        # anchors.  The truth's check (Def. 2) may find another chain through
+        # a robot standing by (task["chain"]), so the desk's chain is read
+        # from its assignment.
+        planned = [e for e in result.trace.events if e.kind == "task_assigned" and e.get("task_id") == task["id"]]
+        chain = list(planned[-1].get("chain")) + ["operator"]
         pos = next(p for t, p in trail if t >= task["completed_s"])
-        assert len(task["chain"]) == len(anchors)
-        for name, anchor in zip(task["chain"], anchors):
+        assert len(chain) == len(anchors)
+        for name, anchor in zip(chain, anchors):
             assert math.dist(pos[name], anchor) <= 0.3, (task["id"], name)
 
 

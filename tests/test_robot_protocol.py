@@ -922,3 +922,59 @@ def test_a_frontier_found_near_on_the_way_comes_before_the_allotted_far_one(near
     assert goals, "the robot should drive to a frontier"
     assert (math.dist(goals[0], west.goal) < 0.5) == goes_near
     assert (math.dist(goals[0], east.goal) < 0.5) == (not goes_near)
+
+
+def _role_setup():
+    """robot_3 with robot_4 as its ring predecessor, robot_4 outside robot_3's chain."""
+    from flykites.agents.packets import RelayAssignment
+    relay = robot("robot_3", "robot_4", "robot_6")
+    relay.now = 100.0
+    role = RelayAssignment(3, "robot_3", (1.5, 1.0), 1, ("robot_7", "robot_3", "robot_6"), 90.0)
+    return relay, role
+
+
+def test_a_relay_takes_no_new_meeting_from_a_predecessor_outside_its_chain():
+    """Stage I of III-C1 keeps only the meetings that hand the decision on:
+    an agreement from a planner who did not yet know of the role adds no
+    meeting, or the relay keeps meeting it instead of going to its anchor
+    (cave seed 11: four meetings in 540 s, T3 732.5 s)."""
+    from flykites.agents.packets import MeetingAgreement, PlanEvent
+    relay, role = _role_setup()
+    relay._take_role(role)
+    relay._adopt_agreement(MeetingAgreement("robot_4", "robot_3", PlanEvent("meet", "robot_4", (1.2, 1.2), 300.0),
+                                            partner_goals=((1.8, 1.8),)))
+    assert not any(e.kind == "meet" and e.partner == "robot_4" for e in relay.plan)
+    assert relay.goals == []
+    # A chain member's agreement still counts (it hands the same decision on).
+    relay._adopt_agreement(MeetingAgreement("robot_7", "robot_3", PlanEvent("meet", "robot_7", (1.2, 1.2), 300.0)))
+    assert any(e.kind == "meet" and e.partner == "robot_7" for e in relay.plan)
+    # Without a role the same agreement is a spread meeting, as before.
+    spread = robot("robot_3", "robot_4", "robot_6")
+    spread.now = 100.0
+    spread._adopt_agreement(MeetingAgreement("robot_4", "robot_3", PlanEvent("meet", "robot_4", (1.2, 1.2), 300.0),
+                                             partner_goals=((1.8, 1.8),)))
+    assert [e.time_s for e in spread.plan if e.kind == "meet" and e.partner == "robot_4"] == [300.0]
+    assert spread.goals == [(1.8, 1.8)]
+
+
+@pytest.mark.parametrize("partner_mode, plans_meeting", [("transition", False), ("relay", False), ("spread", True)])
+def test_a_planner_plans_no_next_meeting_with_a_partner_that_left_for_a_chain(partner_mode, plans_meeting):
+    """The planner sees from the partner's data that it holds a role: it
+    hands over (no next meeting) instead of planning one the relay would not keep."""
+    from flykites.agents.robot import Handshake
+    from flykites.agents.packets import PlanEvent
+    planner = robot("robot_4", "robot_1", "robot_3")
+    planner.now = 100.0
+    planner.knowledge.data[:, :] = 0          # all free: frontiers only at the unknown border, none here
+    planner.knowledge.data[0, :] = -1         # one unknown row: a frontier to plan for
+    planner.states["robot_3"] = RobotState("robot_3", (1.0, 1.0), 99.0, partner_mode, (), "robot_4", "robot_6")
+    ev = PlanEvent("meet", "robot_3", (1.0, 1.0), 100.0)
+    planner.plan = [ev]
+    planner.here = (1.0, 1.0)
+    hs = Handshake(ev, "robot_3", True, 99.0)
+    hs.got_data = True
+    actions = []
+    planner._plan_with(hs, actions)
+    assert hs.agreement is not None
+    assert (hs.agreement.next_meeting.kind == "meet") == plans_meeting
+    assert any(e.kind == "meet" and e.partner == "robot_3" for e in planner.plan) == plans_meeting

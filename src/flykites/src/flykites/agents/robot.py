@@ -66,6 +66,7 @@ HEARTBEAT_FRESH_S = 5.0   # a heartbeat forwarded this recently means the chain 
 # and the chain below kept the old anchors for good (soak, emporium 37: a 385 s
 # stall).  Past the limit it leaves anyway (the relay below may be dead).
 REPLAN_HOLD_S = 30.0
+ROLE_MODES = ("transition", "relay", "task")   # a robot in these modes holds a role and is off the ring
 SCHEDULED_RETURN = -2     # PlanEvent.task_id of a lone robot's periodic return (leave in time, not at once)
 
 
@@ -674,6 +675,18 @@ class FlyKitesRobot:
             agreement = MeetingAgreement(self.name, partner, PlanEvent("handover", partner, self.here, now))
             self._finish_meeting(hs, agreement, [], actions)
             return
+        if theirs_state is not None and theirs_state.mode in ROLE_MODES and self.role is None:
+            # The partner has left the ring for a chain (its data says so):
+            # plan no next meeting with it (not in the paper).  A relay
+            # keeps only the meetings that hand its decision on (stage I of
+            # III-C1), never one with a predecessor outside its chain, so a
+            # new meeting only kept it from its anchor: on cave seed 11 a
+            # relay met its predecessor four times in 540 s, exploring in
+            # between, until the operator took it for lost (T3 732.5 s).
+            # The ring repair tells us our new successor.
+            agreement = MeetingAgreement(self.name, partner, PlanEvent("handover", partner, self.here, now))
+            self._finish_meeting(hs, agreement, [], actions)
+            return
         if not frontiers:
             # Nothing left to explore here: no next meeting; both bring their data home.
             agreement = MeetingAgreement(self.name, partner, PlanEvent("none", partner, self.here, now))
@@ -722,7 +735,12 @@ class FlyKitesRobot:
         """Partner side: take the new confirmed event and our frontier goals."""
         planner = agreement.planner
         self.plan = [e for e in self.plan if not (e.kind == "meet" and e.partner == planner)]
-        if agreement.next_meeting.kind == "meet":
+        if agreement.next_meeting.kind == "meet" and self.role is not None and planner not in self.role.chain:
+            # We hold a role and the planner, outside our chain, did not know
+            # it yet: no new meeting (see _plan_with); the way to the anchor
+            # goes on.
+            self.log.add(self.now, "meeting_declined", partner=planner, task_id=self.role.task_id)
+        elif agreement.next_meeting.kind == "meet":
             nm = agreement.next_meeting
             self.plan.append(PlanEvent("meet", planner, nm.point, nm.time_s))
             self.goals = list(agreement.partner_goals)
@@ -803,7 +821,7 @@ class FlyKitesRobot:
         if ra is None or st is None or st.stamp_s < ra.stamp_s:
             return False
         if partner in ra.chain:
-            return st.mode in ("transition", "relay", "task")
+            return st.mode in ROLE_MODES
         return self.name not in (st.pred, st.succ)
 
     def _drop_needless_handovers(self) -> None:
