@@ -669,21 +669,17 @@ class FlyKitesRobot:
         theirs = [e for e in (theirs_state.plan if theirs_state else ())
                   if e.kind in ("meet", "return") and not (e.kind == "meet" and e.partner == self.name)]
         self.plan = [e for e in self.plan if e is not hs.event]
-        if self.role is not None:
-            # Stage I of III-C1: hand the relay decision (it travels in our
-            # data) to our successor and leave for the anchor.
-            agreement = MeetingAgreement(self.name, partner, PlanEvent("handover", partner, self.here, now))
-            self._finish_meeting(hs, agreement, [], actions)
-            return
-        if theirs_state is not None and theirs_state.mode in ROLE_MODES and self.role is None:
-            # The partner has left the ring for a chain (its data says so):
-            # plan no next meeting with it (not in the paper).  A relay
-            # keeps only the meetings that hand its decision on (stage I of
-            # III-C1), never one with a predecessor outside its chain, so a
-            # new meeting only kept it from its anchor: on cave seed 11 a
-            # relay met its predecessor four times in 540 s, exploring in
-            # between, until the operator took it for lost (T3 732.5 s).
-            # The ring repair tells us our new successor.
+        if self.role is not None or (theirs_state is not None and theirs_state.mode in ROLE_MODES):
+            # Stage I of III-C1: we hand the relay decision (it travels in
+            # our data) to our successor and leave for the anchor.  Or the
+            # partner has left the ring for a chain (its data says so): plan
+            # no next meeting with it either (not in the paper).  A relay
+            # keeps only the meetings that hand its decision on, never one
+            # with a predecessor outside its chain, so a new meeting only
+            # kept it from its anchor: on cave seed 11 a relay met its
+            # predecessor four times in 540 s, exploring in between, until
+            # the operator took it for lost (T3 732.5 s).  The ring repair
+            # tells us our new successor.
             agreement = MeetingAgreement(self.name, partner, PlanEvent("handover", partner, self.here, now))
             self._finish_meeting(hs, agreement, [], actions)
             return
