@@ -148,6 +148,25 @@ def test_nav_status_and_robot_names_and_config():
         common.config_from_dict({"no_such_field": 1})
 
 
+class _Handle:
+    def __init__(self, state: int) -> None:
+        self.state = state
+
+    def get_goal_status(self) -> int:
+        return self.state
+
+
+def test_goal_state_reads_like_the_simple_action_client():
+    """The robot node keeps its own move_base goal handle; its state maps as
+    SimpleActionClient.get_state does (a cancel on its way is not yet the end)."""
+    assert common.simple_goal_state(None) == common.LOST
+    assert common.simple_goal_state(_Handle(common.RECALLING)) == common.PENDING
+    assert common.simple_goal_state(_Handle(common.PREEMPTING)) == common.ACTIVE
+    assert common.simple_goal_state(_Handle(common.SUCCEEDED)) == common.SUCCEEDED
+    assert common.nav_status_of(common.simple_goal_state(None)) == NavStatus.IDLE
+    assert common.nav_status_of(common.simple_goal_state(_Handle(common.PREEMPTING))) == NavStatus.ACTIVE
+
+
 # --------------------------------------------------------------------------- operator services
 
 class DeskOperator:

@@ -78,6 +78,19 @@ def make_setup(shape: Tuple[int, int], resolution: float, origin: Point,
                         start=(float(start[0]), float(start[1])))
 
 
+def simple_goal_state(goal_handle: Any) -> int:
+    """The state of an actionlib ``ClientGoalHandle`` as the SimpleActionClient
+    reports it (LOST with no goal; a cancel on its way does not end the goal)."""
+    if goal_handle is None:
+        return LOST
+    state = goal_handle.get_goal_status()
+    if state == RECALLING:
+        return PENDING
+    if state == PREEMPTING:
+        return ACTIVE
+    return state
+
+
 def nav_status_of(goal_state: Optional[int]) -> NavStatus:
     """actionlib goal state of the last goal -> :class:`NavStatus` (None = no goal sent)."""
     if goal_state is None or goal_state in (PREEMPTED, RECALLED, LOST, PREEMPTING, RECALLING):

@@ -40,7 +40,7 @@ from flykites.agents.interface import (MapPatch, MissionSetup, NavigateTo, NavSt
                                        Send, Stop, TaskDetection)
 from flykites.config import Config
 
-from .common import changed_box, nav_status_of
+from .common import changed_box, nav_status_of, simple_goal_state
 
 Point = Tuple[float, float]
 
@@ -116,8 +116,14 @@ class AgentNode:
         self._String = String
         self._Float64 = Float64
         self.step_pub = rospy.Publisher(ns + "/flykites/step", Float64, queue_size=5)
-        self.client = actionlib.SimpleActionClient(ns + "/move_base", MoveBaseAction)
+        # The plain ActionClient with our own goal handle, not the
+        # SimpleActionClient: the latter's send_goal sets its handle only
+        # after the goal is out, so a fast server's first status for it is
+        # logged as an error ("a goal handle that we're not tracking",
+        # ros/actionlib#206).  We read the goal's state, never callbacks.
+        self.client = actionlib.ActionClient(ns + "/move_base", MoveBaseAction)
         self.client.wait_for_server()
+        self.goal_handle = None
         self.subs = [rospy.Subscriber(ns + "/radio/rx", numpy_msg(fm.RadioPacket), self._on_rx, queue_size=100),
                      rospy.Subscriber(ns + "/radio/neighbours", fm.Neighbours, self._on_neighbours,
                                       queue_size=5)]
@@ -206,7 +212,7 @@ class AgentNode:
     def nav_status(self) -> NavStatus:
         if self.stopped or not self.goal_sent:
             return NavStatus.IDLE
-        return nav_status_of(self.client.get_state())
+        return nav_status_of(simple_goal_state(self.goal_handle))
 
     # -- the step -----------------------------------------------------------------------
     def observe(self, now: float) -> Optional[Observation]:
@@ -263,11 +269,13 @@ class AgentNode:
             target = PoseStamped(header=make_header(now, "map"))
             target.pose.position = point_to_msg(action.goal)
             target.pose.orientation.w = 1.0
-            self.client.send_goal(MoveBaseGoal(target_pose=target))
+            # A new goal replaces the old one without a cancel, as move_base's
+            # own server preempts it (the SimpleActionClient did the same).
+            self.goal_handle = self.client.send_goal(MoveBaseGoal(target_pose=target))
             self.goal_sent, self.stopped = True, False
         elif isinstance(action, Stop):
             if self.goal_sent and not self.stopped and self.nav_status() == NavStatus.ACTIVE:
-                self.client.cancel_goal()
+                self.goal_handle.cancel()
             self.stopped = True
         elif isinstance(action, Send):
             packet = action.packet
