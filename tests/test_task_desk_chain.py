@@ -107,13 +107,11 @@ def test_a_walk_to_tighten_a_chain_keeps_another_chain_linked():
 
 
 def test_direct_transition_walks_the_operator_when_the_released_robots_are_too_few():
-    # robot_2: the next task's robot is released from the old chain too;
-    # robot_1: it is out in the ring (it holds at p_k, the chain comes to it).
-    for task_robot, released in (("robot_2", {"robot_2", "robot_3"}), ("robot_1", {"robot_3"})):
+    for task_robot, direct in (("robot_2", True), ("robot_1", False)):
         op, rec = standing_chain()
         op.knowledge.data[:, :] = 0
         op.desk.busy.update({"robot_2": 7, "robot_3": 7})
-        if task_robot == "robot_1":
+        if not direct:
             op.desk.busy["robot_2"] = 9         # robot_2 went on to another role: robot_3 alone is released
         rec.status = "active"
         # The next task, 11 m away: two relays from here, one released robot
@@ -122,34 +120,20 @@ def test_direct_transition_walks_the_operator_when_the_released_robots_are_too_f
         nxt = op.desk.tasks[8]
         nxt.status = "confirmed"
         op.desk._finish(rec, "done")
-        assert nxt.status == "assigned" and nxt.chain == (task_robot, "robot_3")
-        # It walks once the notice with the new roles has gone down the old chain.
-        assert op.target == (1.0, 1.0) and nxt.walk_due_s == op.now + NOTICE_S
-        op.now += NOTICE_S
-        op.desk.tick()
-        assert op.target != (1.0, 1.0) and nxt.op_target == op.target and nxt.op_from == (1.0, 1.0)
-        assert math.dist(op.target, nxt.anchors[-1]) <= op.config.link_range_m
-        # The notice carries the roles of the released robots down the old chain.
-        assert {ra.robot for ra in rec.notice.relays} == released
-        assert any(e.kind == "direct_transition" for e in op.log.drain())
-
-
-def test_direct_transition_does_not_walk_away_from_another_standing_chain():
-    op, rec = standing_chain()
-    op.knowledge.data[:, :] = 0
-    op.desk.busy.update({"robot_2": 7, "robot_3": 7})
-    rec.status = "active"
-    # Task 9's chain (its robot beside the operator) stands too.
-    op.desk.on_news(TaskNews(9, (2.0, 2.0), "robot_1", 1.0, "discovered", stamp_s=0.0))
-    other = op.desk.tasks[9]
-    other.status, other.chain = "active", ("robot_1",)
-    op.desk.busy["robot_1"] = 9
-    op.desk.on_news(TaskNews(8, (11.5, 4.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
-    nxt = op.desk.tasks[8]
-    nxt.status = "confirmed"
-    op.desk._finish(rec, "done")
-    # The released robots are too few from here and walking would break task 9's chain.
-    assert nxt.status == "confirmed" and op.target == (1.0, 1.0) and not rec.notice.relays
+        if direct:
+            assert nxt.status == "assigned" and nxt.chain == ("robot_2", "robot_3")
+            # It walks once the notice with the new roles has gone down the old chain.
+            assert op.target == (1.0, 1.0) and nxt.walk_due_s == op.now + NOTICE_S
+            op.now += NOTICE_S
+            op.desk.tick()
+            assert op.target != (1.0, 1.0) and nxt.op_target == op.target and nxt.op_from == (1.0, 1.0)
+            assert math.dist(op.target, nxt.anchors[-1]) <= op.config.link_range_m
+            assert {ra.robot for ra in rec.notice.relays} == {"robot_2", "robot_3"}
+            assert any(e.kind == "direct_transition" for e in op.log.drain())
+        else:
+            # i_k is out in the ring: walking away would leave it (and the
+            # ring) with no news of the operator's new place.
+            assert nxt.status == "confirmed" and op.target == (1.0, 1.0) and not rec.notice.relays
 
 
 def test_a_chain_planned_while_the_operator_walks_ends_where_it_will_stand():

@@ -1188,23 +1188,18 @@ class TaskDesk:
         """Serve ``rec`` with the robots just released from a chain.
 
         When they are too few from here, the operator walks along the new
-        topology until they suffice (III-B3 (I)), unless another chain
-        stands.  The decision and the operator's new place reach the
-        released robots through the old chain's notice, without a ring
-        messenger; a task robot that is not one of them holds at p_k, where
-        the chain comes to it, and ring robots that come home to an empty
-        place look for the operator at the end of the newest chain they know
-        (``_search_operator``).  Requiring i_k among the released robots, as
-        an earlier version did, left the next task waiting for a ring
-        messenger (cave seed 12: 171 s) and gave higher latencies: twenty
-        seeds, BENCHMARKS.md, "Twenty seeds"."""
+        topology until they suffice (III-B3 (I)), but only if i_k is one of
+        them and no other chain stands: the decision and the operator's new
+        place then reach every robot that needs them through the chain's
+        notice, without a ring messenger (robots coming home look for the
+        operator toward p_k, where it walks)."""
         topo = self._topology(rec, fresh_map=False)
         if topo is None or rec.robot in self.busy:
             return False
         candidates = [n for n in released if n != rec.robot]
         op_target: Optional[Point] = None
         if topo.n_relays > len(candidates):
-            if not (self.options.operator_moves and self.options.chains):
+            if not (self.options.operator_moves and self.options.chains) or rec.robot not in released:
                 return False
             if self.standing_chains(besides=rec):
                 return False
