@@ -136,6 +136,24 @@ def test_direct_transition_walks_the_operator_when_the_released_robots_are_too_f
             assert nxt.status == "confirmed" and op.target == (1.0, 1.0) and not rec.notice.relays
 
 
+def test_direct_transition_does_not_walk_away_from_another_standing_chain():
+    op, rec = standing_chain()
+    op.knowledge.data[:, :] = 0
+    op.desk.busy.update({"robot_2": 7, "robot_3": 7})
+    rec.status = "active"
+    # Task 9's chain (its robot beside the operator) stands too.
+    op.desk.on_news(TaskNews(9, (2.0, 2.0), "robot_1", 1.0, "discovered", stamp_s=0.0))
+    other = op.desk.tasks[9]
+    other.status, other.chain = "active", ("robot_1",)
+    op.desk.busy["robot_1"] = 9
+    op.desk.on_news(TaskNews(8, (11.5, 4.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    nxt = op.desk.tasks[8]
+    nxt.status = "confirmed"
+    op.desk._finish(rec, "done")
+    # The released robots are too few from here and walking would break task 9's chain.
+    assert nxt.status == "confirmed" and op.target == (1.0, 1.0) and not rec.notice.relays
+
+
 def test_a_chain_planned_while_the_operator_walks_ends_where_it_will_stand():
     op, rec = standing_chain()
     op.knowledge.data[:, :] = 0
