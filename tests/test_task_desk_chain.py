@@ -107,11 +107,13 @@ def test_a_walk_to_tighten_a_chain_keeps_another_chain_linked():
 
 
 def test_direct_transition_walks_the_operator_when_the_released_robots_are_too_few():
-    for task_robot, direct in (("robot_2", True), ("robot_1", False)):
+    # robot_2: the next task's robot is released from the old chain too;
+    # robot_1: it is out in the ring (it holds at p_k, the chain comes to it).
+    for task_robot, released in (("robot_2", {"robot_2", "robot_3"}), ("robot_1", {"robot_3"})):
         op, rec = standing_chain()
         op.knowledge.data[:, :] = 0
         op.desk.busy.update({"robot_2": 7, "robot_3": 7})
-        if not direct:
+        if task_robot == "robot_1":
             op.desk.busy["robot_2"] = 9         # robot_2 went on to another role: robot_3 alone is released
         rec.status = "active"
         # The next task, 11 m away: two relays from here, one released robot
@@ -120,20 +122,16 @@ def test_direct_transition_walks_the_operator_when_the_released_robots_are_too_f
         nxt = op.desk.tasks[8]
         nxt.status = "confirmed"
         op.desk._finish(rec, "done")
-        if direct:
-            assert nxt.status == "assigned" and nxt.chain == ("robot_2", "robot_3")
-            # It walks once the notice with the new roles has gone down the old chain.
-            assert op.target == (1.0, 1.0) and nxt.walk_due_s == op.now + NOTICE_S
-            op.now += NOTICE_S
-            op.desk.tick()
-            assert op.target != (1.0, 1.0) and nxt.op_target == op.target and nxt.op_from == (1.0, 1.0)
-            assert math.dist(op.target, nxt.anchors[-1]) <= op.config.link_range_m
-            assert {ra.robot for ra in rec.notice.relays} == {"robot_2", "robot_3"}
-            assert any(e.kind == "direct_transition" for e in op.log.drain())
-        else:
-            # i_k is out in the ring: walking away would leave it (and the
-            # ring) with no news of the operator's new place.
-            assert nxt.status == "confirmed" and op.target == (1.0, 1.0) and not rec.notice.relays
+        assert nxt.status == "assigned" and nxt.chain == (task_robot, "robot_3")
+        # It walks once the notice with the new roles has gone down the old chain.
+        assert op.target == (1.0, 1.0) and nxt.walk_due_s == op.now + NOTICE_S
+        op.now += NOTICE_S
+        op.desk.tick()
+        assert op.target != (1.0, 1.0) and nxt.op_target == op.target and nxt.op_from == (1.0, 1.0)
+        assert math.dist(op.target, nxt.anchors[-1]) <= op.config.link_range_m
+        # The notice carries the roles of the released robots down the old chain.
+        assert {ra.robot for ra in rec.notice.relays} == released
+        assert any(e.kind == "direct_transition" for e in op.log.drain())
 
 
 def test_direct_transition_does_not_walk_away_from_another_standing_chain():
@@ -152,6 +150,30 @@ def test_direct_transition_does_not_walk_away_from_another_standing_chain():
     op.desk._finish(rec, "done")
     # The released robots are too few from here and walking would break task 9's chain.
     assert nxt.status == "confirmed" and op.target == (1.0, 1.0) and not rec.notice.relays
+
+
+def test_a_tightening_walk_needs_no_messenger_when_no_ring_robot_can_come():
+    """A walk out of link of the operator's place waits for a ring messenger
+    to take the new place along; a ring whose only robot holds at its own
+    task sends none (a soak run stalled 600 s waiting for one)."""
+    for holds in (True, False):
+        op, rec = standing_chain()
+        op.knowledge.data[:, :] = 0
+        # No relay, the task 10.5 m away: the operator walks until it links
+        # the task robot, out of link of where it stands.
+        rec.point, rec.chain = (11.5, 1.0), ("robot_2",)
+        rec.roles = {"robot_2": rec.roles["robot_2"]}
+        rec.status, rec.tighten = "active", True
+        op.desk.ring = ["robot_1"]
+        if holds:
+            op.desk.on_news(TaskNews(8, (0.5, 4.5), "robot_1", 1.0, "discovered", stamp_s=0.0))
+            op.desk.tasks[8].status = "confirmed"
+        op.desk.tighten_chains(None)
+        walked = [e for e in op.log.drain() if e.kind == "task_chain_tightened"]
+        assert bool(walked) == holds and rec.tighten != holds
+        assert (op.target != (1.0, 1.0)) == holds
+        if holds:
+            assert math.dist(op.target, (1.0, 1.0)) > op.config.link_range_m
 
 
 def test_a_chain_planned_while_the_operator_walks_ends_where_it_will_stand():

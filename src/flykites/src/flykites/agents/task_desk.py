@@ -682,9 +682,14 @@ class TaskDesk:
         waits while it would take the operator out of link of that chain's
         last relay.  The new roles travel down the chain in a "replan"
         notice."""
-        # Free to walk: a ring messenger takes the new place along, or there
-        # is no ring left whose robots would look for the operator.
-        on_ring = (messenger is not None and messenger in self.ring) or not self.ring
+        # Free to walk: a ring messenger takes the new place along, or no
+        # ring robot is left that would come looking for the operator.
+        # A ring whose robots all hold at their own tasks (or are lost) sends
+        # no messenger either: waiting for one stalled a flaky chain for good
+        # (soak, cave seed 1: the ring's only robot held at its task).
+        lost = set(self.lost_robots())
+        can_come = [r for r in self.ring if r not in lost and not (self._asks(r) and r not in self.op.contacts_now)]
+        on_ring = (messenger is not None and messenger in self.ring) or not can_come
         now = self.op.now
         for rec in self._by_priority():
             if not rec.tighten or rec.status not in ("assigned", "active"):
@@ -1188,18 +1193,23 @@ class TaskDesk:
         """Serve ``rec`` with the robots just released from a chain.
 
         When they are too few from here, the operator walks along the new
-        topology until they suffice (III-B3 (I)), but only if i_k is one of
-        them and no other chain stands: the decision and the operator's new
-        place then reach every robot that needs them through the chain's
-        notice, without a ring messenger (robots coming home look for the
-        operator toward p_k, where it walks)."""
+        topology until they suffice (III-B3 (I)), unless another chain
+        stands.  The decision and the operator's new place reach the
+        released robots through the old chain's notice, without a ring
+        messenger; a task robot that is not one of them holds at p_k, where
+        the chain comes to it, and ring robots that come home to an empty
+        place look for the operator at the end of the newest chain they know
+        (``_search_operator``).  Requiring i_k among the released robots, as
+        an earlier version did, left the next task waiting for a ring
+        messenger (cave seed 12: 171 s) and gave higher latencies: twenty
+        seeds, BENCHMARKS.md, "Twenty seeds"."""
         topo = self._topology(rec, fresh_map=False)
         if topo is None or rec.robot in self.busy:
             return False
         candidates = [n for n in released if n != rec.robot]
         op_target: Optional[Point] = None
         if topo.n_relays > len(candidates):
-            if not (self.options.operator_moves and self.options.chains) or rec.robot not in released:
+            if not (self.options.operator_moves and self.options.chains):
                 return False
             if self.standing_chains(besides=rec):
                 return False
