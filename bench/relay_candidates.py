@@ -34,17 +34,6 @@ Row = Tuple[str, Optional[float], Optional[float]]   # (class, role delay s, anc
 _desk_rule = task_desk.TaskDesk._candidates
 
 
-def _reported_walk(desk: task_desk.TaskDesk, messenger: str) -> List[str]:
-    """The messenger, then each reported successor, up to a break or back to the messenger."""
-    walk = [messenger]
-    while True:
-        st = desk.op.states.get(walk[-1])
-        nxt = st.succ if st is not None else ""
-        if nxt in ("", "-", messenger) or nxt in walk or nxt not in desk.ring:
-            return walk
-        walk.append(nxt)
-
-
 def _first_after(events, agent: str, kind: str, task_id: int, t0: float) -> Optional[float]:
     times = [e.time_s for e in events if e.agent == agent and e.kind == kind
              and dict(e.data).get("task_id") == task_id and e.time_s >= t0]
@@ -59,7 +48,8 @@ def one_mission(args: Tuple[str, int]) -> List[Row]:
 
     def recording(desk, messenger, count, exclude):
         out = _desk_rule(desk, messenger, count, exclude)
-        seen[round(desk.op.now, 1)] = (desk._reported_ring(messenger) is not None, _reported_walk(desk, messenger))
+        walk, closed = desk.reported_walk(messenger)
+        seen[round(desk.op.now, 1)] = (closed and len(walk) >= 2, walk)
         return out
 
     task_desk.TaskDesk._candidates = recording

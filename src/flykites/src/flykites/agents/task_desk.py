@@ -682,18 +682,17 @@ class TaskDesk:
         waits while it would take the operator out of link of that chain's
         last relay.  The new roles travel down the chain in a "replan"
         notice."""
+        pending = [rec for rec in self._by_priority() if rec.tighten and rec.status in ("assigned", "active")]
+        if not pending:
+            return
         # Free to walk: a ring messenger takes the new place along, or no
         # ring robot is left that would come looking for the operator.
         # A ring whose robots all hold at their own tasks (or are lost) sends
         # no messenger either: waiting for one stalled a flaky chain for good
         # (soak, cave seed 1: the ring's only robot held at its task).
-        lost = set(self.lost_robots())
-        can_come = [r for r in self.ring if r not in lost and not (self._asks(r) and r not in self.op.contacts_now)]
-        on_ring = (messenger is not None and messenger in self.ring) or not can_come
+        on_ring = self._messenger_tells_ring(messenger, self._held_away())
         now = self.op.now
-        for rec in self._by_priority():
-            if not rec.tighten or rec.status not in ("assigned", "active"):
-                continue
+        for rec in pending:
             if not on_ring and now < rec.tighten_retry_s:
                 continue
             others = self.standing_chains(besides=rec)
@@ -863,7 +862,7 @@ class TaskDesk:
         self._commit(rec, roles, topo, op_target)
         return True
 
-    def _messenger_tells_ring(self, messenger: str, unfree: Set[str]) -> bool:
+    def _messenger_tells_ring(self, messenger: Optional[str], unfree: Set[str]) -> bool:
         """Whether ``messenger`` can carry a walk of the operator to the
         fleet: it is on the ring, or no ring robot is free to come."""
         return messenger in self.ring or not any(r not in unfree for r in self.ring)
@@ -1003,9 +1002,15 @@ class TaskDesk:
         presumed lost, that task robot, and robots whose own task waits for
         its chain (they hold at their p_k once they know it is confirmed,
         out of the ring's reach) unless they are here."""
-        exclude = set(self.busy) | {task_robot} | set(self.lost_robots())
-        exclude |= {n for n in self.op.setup.robots if self._asks(n) and n not in self.op.contacts_now}
-        return exclude
+        return set(self.busy) | {task_robot} | self._held_away()
+
+    def _held_away(self) -> Set[str]:
+        """Robots that will not come to the operator: presumed lost, or
+        holding at their own task's p_k out of the ring's reach (its chain
+        waits) unless they are here."""
+        held = set(self.lost_robots())
+        held |= {n for n in self.op.setup.robots if self._asks(n) and n not in self.op.contacts_now}
+        return held
 
     def _reported_ring(self, messenger: str) -> Optional[List[str]]:
         """The ring as the robots report it (each state names its successor),
@@ -1013,16 +1018,22 @@ class TaskDesk:
         robots the operator counts on the ring.  The decision travels along
         the robots' own links, so the relays must follow those, not the
         operator's record, when the two differ (a ring change still on its way)."""
+        walk, closed = self.reported_walk(messenger)
+        return walk if closed and len(walk) >= 2 else None
+
+    def reported_walk(self, messenger: str) -> Tuple[List[str], bool]:
+        """The messenger, then each reported successor (a robot the operator
+        counts on the ring), up to the first break; and whether the walk
+        came back to the messenger (closed into a cycle)."""
         walk = [messenger]
         while True:
             st = self.op.states.get(walk[-1])
             nxt = st.succ if st is not None else ""
             if nxt == messenger:
-                break
+                return walk, True
             if nxt in ("", "-") or nxt in walk or nxt not in self.ring:
-                return None
+                return walk, False
             walk.append(nxt)
-        return walk if len(walk) >= 2 else None
 
     def _ready(self, name: str) -> Tuple[float, Point]:
         """When and where robot ``name`` will learn of its role: now if it is
