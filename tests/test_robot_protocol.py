@@ -331,7 +331,7 @@ def test_a_robot_does_not_go_back_to_a_frontier_goal_it_reached_and_scanned_from
 
 def test_a_chain_member_that_never_gets_to_its_place_goes_home():
     from flykites.agents.packets import RelayAssignment
-    from flykites.agents.robot import RELAY_GIVE_UP_T_H
+    from flykites.agents.relay_role import RELAY_GIVE_UP_T_H
     r = robot("robot_3", "robot_2", "robot_4")
     r.here, r.now = (0.4, 1.0), 10.0
     r._take_role(RelayAssignment(4, "robot_3", (1.5, 1.0), 1, ("robot_7", "robot_3"), 9.0))
@@ -352,7 +352,7 @@ def test_a_task_robot_nobody_comes_to_link_goes_home_and_one_linked_stays():
     presumes it lost at RELAY_GIVE_UP_T_H; a re-plan keeps the start."""
     from flykites.agents.interface import Pose
     from flykites.agents.packets import ChainPing, RelayAssignment
-    from flykites.agents.robot import RELAY_GIVE_UP_T_H, TASK_ROBOT_GIVE_UP_T_H
+    from flykites.agents.relay_role import RELAY_GIVE_UP_T_H, TASK_ROBOT_GIVE_UP_T_H
     t_h = Config().return_latency_s
     assert TASK_ROBOT_GIVE_UP_T_H + 4.0 <= RELAY_GIVE_UP_T_H     # time to come home and be heard
     for linked in (False, True):
@@ -384,7 +384,7 @@ def test_a_chain_member_whose_standing_chain_goes_silent_above_it_goes_home():
     whose up-neighbour has not arrived yet (the chain never stood) waits on."""
     from flykites.agents.interface import Pose
     from flykites.agents.packets import ChainPing, RelayAssignment
-    from flykites.agents.robot import CHAIN_SILENT_T_H, CHAIN_STOOD_S, RELAY_GIVE_UP_T_H
+    from flykites.agents.relay_role import CHAIN_SILENT_T_H, CHAIN_STOOD_S, RELAY_GIVE_UP_T_H
     t_h = Config().return_latency_s
     assert CHAIN_SILENT_T_H < RELAY_GIVE_UP_T_H
     chain = ("robot_7", "robot_3", "robot_5")
@@ -426,7 +426,7 @@ def test_a_relay_whose_up_side_never_comes_goes_home_despite_the_heartbeat_from_
     and the task robot beside it, for good)."""
     from flykites.agents.interface import Pose
     from flykites.agents.packets import ChainPing, RelayAssignment
-    from flykites.agents.robot import RELAY_GIVE_UP_T_H
+    from flykites.agents.relay_role import RELAY_GIVE_UP_T_H
     t_h = Config().return_latency_s
     r = robot("robot_5", "robot_4", "robot_6")
     r.here, r.now = (1.0, 1.0), 100.0
@@ -470,7 +470,8 @@ def test_a_task_robot_whose_task_is_confirmed_waits_for_its_role_at_the_task():
     after TASK_ROBOT_GIVE_UP_T_H at p_k it goes home."""
     from flykites.agents.interface import NavigateTo, Pose
     from flykites.agents.packets import PlanEvent
-    from flykites.agents.robot import GIVE_UP_MISSES, TASK_ROBOT_GIVE_UP_T_H
+    from flykites.agents.robot import GIVE_UP_MISSES
+    from flykites.agents.relay_role import TASK_ROBOT_GIVE_UP_T_H
     r = robot("robot_4", "robot_3", "robot_5")
     r.knowledge.data[:] = 0                                    # a free 2 x 2 m room
     r.here, r.now = (1.0, 1.0), 100.0
@@ -847,7 +848,7 @@ def test_a_relay_given_a_new_anchor_holds_its_place_until_the_relay_below_echoes
     relay holds its place while it sends the notice down, and leaves once the
     relay below echoes it, or after REPLAN_HOLD_S (the relay below may be dead)."""
     from flykites.agents.interface import NavigateTo, Packet, Send
-    from flykites.agents.robot import REPLAN_HOLD_S
+    from flykites.agents.relay_role import REPLAN_HOLD_S
     r, notice = _replan_setup("robot_5")
 
     def sent_down(actions):

@@ -194,7 +194,7 @@ def test_a_relay_lost_in_an_assigned_chain_restarts_the_wait_of_the_task_robot()
 
 
 def test_a_task_robot_back_after_its_wait_gets_its_task_planned_again():
-    from flykites.agents.robot import TASK_ROBOT_GIVE_UP_T_H
+    from flykites.agents.relay_role import TASK_ROBOT_GIVE_UP_T_H
     op, rec = chain_assigned_at_10s()
     t_h = op.config.return_latency_s
     op.now = 10.0 + 0.5 * TASK_ROBOT_GIVE_UP_T_H * t_h

@@ -23,6 +23,7 @@ from .interface import AgentEvent, MapPatch, MissionSetup, NavigateTo, NavStatus
 Point = Tuple[float, float]
 
 AT_POINT_M = 0.6          # "at" a goal or a meeting point
+CHECK_PERIOD_S = 2.0      # a robot re-checks its way (reachability, timing) at most this often
 LINK_MARGIN = 0.95        # chain places are linked within 95 % of the link range
 LINK_SLACK_M = 0.1        # a place held instead of a planned one may lengthen a link by this much
 

@@ -322,7 +322,7 @@ class FlyKitesOperator:
         if action is None:
             # A place planned on the map (a chain's, or a re-planned one) may
             # lie just off our navigation graph: hold the nearest place we
-            # can reach, as a relay does (FlyKitesRobot._relay_move).  Else,
+            # can reach, as a relay does (RelayRole._relay_move).  Else,
             # on soak run cave_fingers 10, the operator stayed 4.5 m from a
             # task robot, a link that came and went, under a chain re-planned
             # for 3.5 m.  Not in the paper.  Of such places, one that keeps

@@ -43,7 +43,8 @@ from ..relay.topology import RelayTopology, operator_advance, relay_topology, to
 from ..relay.transitions import SpreadEvent, reinsertion_plan, repair_ring, ring_neighbours
 from .base import LINK_MARGIN
 from .packets import CLOSED_STATUSES, ChainNotice, PlanEvent, RelayAssignment, RingChange, TaskNews
-from .robot import RELAY_GIVE_UP_T_H, RETRY_GAP_S, TASK_ROBOT_GIVE_UP_T_H
+from .relay_role import RELAY_GIVE_UP_T_H, TASK_ROBOT_GIVE_UP_T_H
+from .robot import RETRY_GAP_S
 
 Point = Tuple[float, float]
 
