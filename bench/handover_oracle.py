@@ -23,7 +23,10 @@ operator helps the spread robots.  ``--variant no-relay-map`` strips it at
 chance encounters with such robots too.
 
 Prints, per world, the medians (and T3's mean) of both variants and the
-oracle's wins and losses by seed with a two-sided sign test.
+oracle's wins and losses by seed with a two-sided sign test, and how many
+handover meetings only the oracle skipped, by kind: with a chain member
+(and of those, how many within 5 s of the relay taking its own role), or
+with a ring neighbour outside the chain.
 
 Usage: .venv/bin/python bench/handover_oracle.py WORLD... [--seeds 20] [--first 0] [--workers 2]
        [--variant oracle|no-handover-map|no-relay-map]
@@ -50,6 +53,9 @@ METRICS = {"finish_time_s": "finish [s]", "avg_task_latency_s": "avg. latency [s
 _paper_rule = robot_module.FlyKitesRobot._knows_decision
 _paper_packet = robot_module.FlyKitesRobot.data_packet
 _true_agents: Dict[str, object] = {}
+#: (robot, partner, task, decision stamp) -> kind of the handover the oracle skipped, this mission
+_skips: Dict[Tuple[str, str, int, float], str] = {}
+FRESH_ROLE_S = 5.0   # a skip this soon after the relay took its role counts as "role just taken"
 
 
 def _oracle_rule(self, partner: str) -> bool:
@@ -61,8 +67,14 @@ def _oracle_rule(self, partner: str) -> bool:
     if role is None or other is None:
         return False
     if partner in role.chain:
-        return other.role is not None and other.role.stamp_s >= role.stamp_s
-    return self.name not in (other.pred, other.succ)
+        skip = other.role is not None and other.role.stamp_s >= role.stamp_s
+        kind = "chain_fresh" if self.now - self.role_taken_s <= FRESH_ROLE_S else "chain_later"
+    else:
+        skip = self.name not in (other.pred, other.succ)
+        kind = "outside"
+    if skip:
+        _skips.setdefault((self.name, partner, role.task_id, role.stamp_s), kind)
+    return skip
 
 
 def _strip_relay_map(self, meeting_with: str, to: str, planned_only: bool):
@@ -96,6 +108,7 @@ def one_mission(job: Tuple[str, int, bool, str]) -> Tuple[str, int, bool, Dict[s
     if changed and variant == "no-relay-map":
         robot_module.FlyKitesRobot.data_packet = _packet_without_relay_map
     _true_agents.clear()
+    _skips.clear()
 
     def watch(engine) -> None:
         if not _true_agents:
@@ -112,6 +125,8 @@ def one_mission(job: Tuple[str, int, bool, str]) -> Tuple[str, int, bool, Dict[s
     figures = {k: float(m[k]) for k in METRICS if k in m and m[k] is not None}
     figures["mean_t3_s"] = statistics.mean(t3) if t3 else float("nan")
     figures["task_completion_pct"] = float(m["task_completion_pct"])
+    for kind in ("chain_fresh", "chain_later", "outside"):
+        figures["skips_" + kind] = float(sum(1 for k in _skips.values() if k == kind))
     return world_path, seed, changed, figures
 
 
@@ -132,6 +147,12 @@ def table(world_path: str, runs: Dict[Tuple[int, bool], Dict[str, float]], seeds
     done = [runs[(s, o)]["task_completion_pct"] for s in seeds for o in (False, True)]
     lines.append("")
     lines.append(f"Task completion: {min(done):.0f}-{max(done):.0f} % in all {len(done)} missions.")
+    if variant == "oracle":
+        n = {k: int(sum(runs[(s, True)]["skips_" + k] for s in seeds)) for k in ("chain_fresh", "chain_later", "outside")}
+        lines.append(f"Handovers only the oracle skipped: {sum(n.values())}; with a chain member that held the role: "
+                     f"{n['chain_fresh'] + n['chain_later']} ({n['chain_fresh']} of them within {FRESH_ROLE_S:.0f} s "
+                     f"of the relay taking its own); with a ring neighbour outside the chain that had re-linked "
+                     f"the ring: {n['outside']}.")
     return "\n".join(lines)
 
 
