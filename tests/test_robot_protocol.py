@@ -255,6 +255,44 @@ def test_a_relay_whose_anchor_it_cannot_reach_holds_a_place_that_keeps_both_link
         r.here, anchor, r.now, prefer=lambda p: keeps_links(p, anchor, [below], linked))
 
 
+@pytest.mark.parametrize("neighbours_known", [False, True])
+def test_a_relay_that_held_a_place_short_of_its_anchor_takes_the_anchor_back_once_it_can(neighbours_known):
+    """The role came while the relay was far away and its map had no way to
+    the anchor, so it held the nearest place it could reach.  Unless that
+    place was known to keep both chain links, it takes the planned anchor
+    back once its map shows a way there: held for good, such a place kept a
+    chain from standing for 480 s (soak, cave seed 36 with a speed spread)."""
+    from flykites.agents.interface import NavigateTo, Pose
+    from flykites.agents.packets import RelayAssignment
+    r = robot("robot_3", "robot_2", "robot_4")
+    r.knowledge.data[:] = 0
+    r.knowledge.data[:, 12:] = 100                      # a wall from x = 1.2 m on, on the relay's map
+    r.knowledge.version += 1
+    anchor, chain = (1.5, 1.0), ("robot_7", "robot_3", "robot_5")
+    if neighbours_known:                                # both neighbours stand beside the held place
+        r.relays[(4, "robot_7")] = RelayAssignment(4, "robot_7", (1.0, 0.5), 0, chain, 10.0)
+        r.relays[(4, "robot_5")] = RelayAssignment(4, "robot_5", (1.0, 1.5), 2, chain, 10.0)
+    r.role = RelayAssignment(4, "robot_3", anchor, 1, chain, 10.0)
+    r.mode = "transition"
+    r.here, r.now = (0.4, 1.0), 20.0
+    r.role_taken_s = 15.0
+    r._relay_move(SimpleNamespace(nav=NavStatus.IDLE, pose=Pose(0.4, 1.0, 0.0)), [])
+    held = r.role.anchor
+    assert held != anchor and held[0] < 1.2
+    r.knowledge.data[:, 12:] = 0                        # the way is mapped now
+    r.knowledge.version += 1
+    for t in (20.5, 23.0):
+        r.now = t
+        actions = []
+        r._relay_move(SimpleNamespace(nav=NavStatus.ACTIVE, pose=Pose(0.4, 1.0, 0.0)), actions)
+    restored = [e for e in r.log.drain() if e.kind == "anchor_restored"]
+    if neighbours_known:
+        assert r.role.anchor == held and not restored   # a place that keeps the links is kept
+    else:
+        assert r.role.anchor == anchor and len(restored) == 1
+        assert any(isinstance(a, NavigateTo) and a.goal == anchor for a in actions)
+
+
 def test_a_relay_whose_anchor_lies_off_its_map_drives_to_the_known_place_nearest_to_it():
     """A relay that held its last task's place has not mapped where the
     next chain goes: it drives to the reachable place nearest to the anchor

@@ -245,7 +245,8 @@ class RelayRole:
     def _chain_neighbour_places(self, role: RelayAssignment) -> List[Point]:
         """Where our chain neighbours stand, as far as we know [m]: the member
         below at its anchor, the member above at its anchor (the operator
-        at its place when we are the top).  Roles we do not hold are left out."""
+        at its place when we are the top).  The task robot's place is p_k
+        even before we hold its role; other roles we do not hold are left out."""
         places = []
         for k in (role.index - 1, role.index + 1):
             if k == len(role.chain):
@@ -254,6 +255,8 @@ class RelayRole:
                 ra = self.relays.get((role.task_id, role.chain[k]))
                 if ra is not None:
                     places.append(tuple(ra.anchor))
+                elif k == 0 and role.task_id in self.tasks:
+                    places.append(tuple(self.tasks[role.task_id].point))
         return places
 
     def _nearest_linked_place(self, role: RelayAssignment, anchor: Point) -> Optional[Point]:
@@ -268,6 +271,32 @@ class RelayRole:
         linked = self.knowledge.link_test()
         return self.driver.nearest_reachable(self.here, anchor, self.now,
                                              prefer=lambda p: keeps_links(p, anchor, places, linked))
+
+    def _planned_anchor_back(self, role: RelayAssignment) -> bool:
+        """Take the planned anchor back once our map shows a way to it, if
+        the place we hold instead breaks a link of the chain, or we could not
+        tell (we knew no neighbour's place yet; checked every CHECK_PERIOD_S).  The anchor may have been out of reach only on the
+        map we had when the role came (we were far away); held for good, the
+        place kept the chain from ever standing (soak, cave 36 with a speed
+        spread: the first relay 6.4 m from p_k for 480 s).  Not in the paper."""
+        hold = self.unlinked_hold
+        if hold is None:
+            return False
+        task_id, stamp_s, planned = hold
+        if (task_id, stamp_s) != (role.task_id, role.stamp_s) or distance(role.anchor, planned) < 1e-6:
+            self.unlinked_hold = None   # a new role or a re-plan came meanwhile
+            return False
+        if self.now - self.unlinked_retry_s < CHECK_PERIOD_S:
+            return False
+        self.unlinked_retry_s = self.now
+        field = self.knowledge.nav(self.now).field(self.here)
+        if field is None or not math.isfinite(field.distance_to(planned)):
+            return False
+        self.role = dataclasses.replace(role, anchor=planned)
+        self.unlinked_hold = None
+        self.heading_to = None
+        self.log.add(self.now, "anchor_restored", task_id=role.task_id, anchor=planned, held=role.anchor)
+        return True
 
     def _waited_out(self, since_s: float) -> bool:
         """More than RELAY_GIVE_UP_T_H x T_h have passed since ``since_s``."""
@@ -334,6 +363,9 @@ class RelayRole:
                 actions.append(Stop())
                 self.driver.goal = None
             return
+        if self._planned_anchor_back(role):
+            role = self.role
+            target = role.anchor
         if distance(self.here, target) > 0.2:
             goal = self.driver.goal
             if self.anchor_way is not None and goal is not None and distance(goal, self.anchor_way) < 1e-6 and \
@@ -347,6 +379,9 @@ class RelayRole:
                 if alt is not None:
                     self.role = dataclasses.replace(role, anchor=alt)
                     self.log.add(self.now, "anchor_moved", task_id=role.task_id, planned=target, held=alt)
+                    places = self._chain_neighbour_places(role)
+                    if not places or not keeps_links(alt, target, places, self.knowledge.link_test()):
+                        self.unlinked_hold = (role.task_id, role.stamp_s, target)   # see _planned_anchor_back
                     self._go(alt, actions)
                 else:
                     # Or it lies in a part we have not mapped (we held our

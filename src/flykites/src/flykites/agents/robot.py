@@ -128,6 +128,9 @@ class FlyKitesRobot(RelayRole):
         self.heading_to: Optional[PlanEvent] = None   # the event we are driving to, if any
         self.next_check_s = 0.0
         self.anchor_way: Optional[Point] = None   # a known place on the way to an anchor off our map
+        # (task, role stamp, planned anchor) while we hold a place that breaks a chain link instead of it
+        self.unlinked_hold: Optional[Tuple[int, float, Point]] = None
+        self.unlinked_retry_s = -math.inf   # when we last tried that planned anchor again
         self.return_way: Optional[Tuple[Point, Point]] = None   # (operator point off our map, the place we head for)
         self.return_way_tried_s = -math.inf    # when we last tried the operator point itself
         self.scanned = ScannedGoals()   # frontier goals we reached and scanned from
