@@ -251,7 +251,7 @@ def test_a_relay_whose_anchor_it_cannot_reach_holds_a_place_that_keeps_both_link
     assert keeps_links((3.0, 1.5), (4.0, 1.0), [(2.0, 4.0)], linked)
     del r.relays[(4, "robot_5")]                        # a neighbour's role we do not hold is left out
     r.role = r.relays[(4, "robot_3")]
-    assert r._nearest_linked_place(r.role, anchor) == r.driver.nearest_reachable(
+    assert r._nearest_linked_place(r.role, anchor)[0] == r.driver.nearest_reachable(
         r.here, anchor, r.now, prefer=lambda p: keeps_links(p, anchor, [below], linked))
 
 

@@ -259,26 +259,30 @@ class RelayRole:
                     places.append(tuple(self.tasks[role.task_id].point))
         return places
 
-    def _nearest_linked_place(self, role: RelayAssignment, anchor: Point) -> Optional[Point]:
+    def _nearest_linked_place(self, role: RelayAssignment, anchor: Point) -> Tuple[Optional[Point], bool]:
         """The reachable place within 2 m of an ``anchor`` we cannot reach
         that keeps both links to the chain neighbours' places (the nearest
         such, see :func:`keeps_links`), else the nearest reachable one; None
-        if none.  The nearest alone may lie behind a corner from a neighbour
-        (the operator's place did: soak run cave_fingers 10).  Not in the paper."""
+        if none.  Also whether the place is known to keep those links (False
+        when we know no neighbour's place).  The nearest alone may lie behind
+        a corner from a neighbour (the operator's place did: soak run
+        cave_fingers 10).  Not in the paper."""
         places = self._chain_neighbour_places(role)
         if not places:
-            return self._nearest_reachable(anchor)
+            return self._nearest_reachable(anchor), False
         linked = self.knowledge.link_test()
-        return self.driver.nearest_reachable(self.here, anchor, self.now,
-                                             prefer=lambda p: keeps_links(p, anchor, places, linked))
+        keeps = lambda p: keeps_links(p, anchor, places, linked)   # noqa: E731
+        place = self.driver.nearest_reachable(self.here, anchor, self.now, prefer=keeps)
+        return place, place is not None and keeps(place)
 
     def _planned_anchor_back(self, role: RelayAssignment) -> bool:
         """Take the planned anchor back once our map shows a way to it, if
         the place we hold instead breaks a link of the chain, or we could not
-        tell (we knew no neighbour's place yet; checked every CHECK_PERIOD_S).  The anchor may have been out of reach only on the
-        map we had when the role came (we were far away); held for good, the
-        place kept the chain from ever standing (soak, cave 36 with a speed
-        spread: the first relay 6.4 m from p_k for 480 s).  Not in the paper."""
+        tell (we knew no neighbour's place yet); checked every CHECK_PERIOD_S.
+        The anchor may have been out of reach only on the map we had when the
+        role came (we were far away); held for good, the place kept the chain
+        from ever standing (soak, cave 36 with a speed spread: the first relay
+        6.4 m from p_k for 480 s).  Not in the paper."""
         hold = self.unlinked_hold
         if hold is None:
             return False
@@ -375,12 +379,11 @@ class RelayRole:
                 # The anchor was planned on the operator's map; on ours it may
                 # lie behind a gap we cannot pass: hold the nearest place we
                 # can reach instead of trying forever.
-                alt = self._nearest_linked_place(role, target)
+                alt, linked = self._nearest_linked_place(role, target)
                 if alt is not None:
                     self.role = dataclasses.replace(role, anchor=alt)
                     self.log.add(self.now, "anchor_moved", task_id=role.task_id, planned=target, held=alt)
-                    places = self._chain_neighbour_places(role)
-                    if not places or not keeps_links(alt, target, places, self.knowledge.link_test()):
+                    if not linked:
                         self.unlinked_hold = (role.task_id, role.stamp_s, target)   # see _planned_anchor_back
                     self._go(alt, actions)
                 else:
