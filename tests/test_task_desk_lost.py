@@ -294,7 +294,7 @@ def holds_anchor(op: FlyKitesOperator, member: str, point, from_s: float, to_s: 
         op.states[member] = RobotState(member, point, t, "relay", (), "", "")
         for name, point, age_s, mode in news:
             op.states[name] = RobotState(name, point, t - age_s, mode, (), "", "")
-        op.desk._replan_broken()
+        op.desk.tick()                  # t is a multiple of 10 s: the desk re-plans broken chains
         t += 30.0
 
 
@@ -317,6 +317,34 @@ def test_a_task_robot_gone_from_p_k_while_its_first_relay_holds_the_anchor_is_pr
     first_relay_holds(op, rec, 40.0 + absent_s, 40.0 + absent_s)
     assert rec.status == "unservable" and "robot_2" in rec.reason
     assert not op.desk.busy
+
+
+def test_the_anchor_hold_counts_from_the_first_state_at_the_anchor_the_desk_stepped_over():
+    """The held-since clock starts at the step that first sees the relay at
+    its anchor, not when a re-plan first asks (soak cave 25 changed with how
+    often the desk asked)."""
+    from flykites.agents.task_desk import TASK_ROBOT_ABSENT_T_H
+    op, rec = chain_assigned_at_10s()
+    absent_s = TASK_ROBOT_ABSENT_T_H * op.config.return_latency_s
+    op.states["robot_2"] = RobotState("robot_2", (3.0, 3.0), 20.0, "task", (), "", "")   # at p_k, then it died
+    op.now = 41.0                   # a step with no re-plan (those run every 10 s)
+    op.states["robot_3"] = RobotState("robot_3", (2.5, 2.5), 41.0, "relay", (), "", "")
+    op.desk.tick()
+    assert rec.held_from_s == {"robot_3": 41.0} and rec.status == "assigned"
+    op.now = 41.0 + absent_s
+    op.states["robot_3"] = RobotState("robot_3", (2.5, 2.5), op.now, "relay", (), "", "")
+    op.desk._replan_broken()        # read before any step notes the newest state
+    assert rec.status == "unservable" and "robot_2" in rec.reason
+
+
+def test_the_anchor_hold_restarts_when_the_relay_leaves_its_anchor_between_reads():
+    op, rec = chain_assigned_at_10s()
+    for t, point in ((41.0, (2.5, 2.5)), (71.0, (6.0, 6.0)), (101.0, (2.5, 2.5))):
+        op.now = t
+        op.states["robot_3"] = RobotState("robot_3", point, t, "relay", (), "", "")
+        op.desk._note_anchor_holds()
+    assert rec.held_from_s == {"robot_3": 101.0}
+    assert op.desk._anchor_held_s(rec, "robot_3") == 0.0
 
 
 def test_a_task_robot_the_first_relay_hears_of_is_not_presumed_lost():

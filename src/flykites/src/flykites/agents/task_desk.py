@@ -270,6 +270,7 @@ class TaskDesk:
     # -- every step ----------------------------------------------------------------------
     def tick(self) -> None:
         now = self.op.now
+        self._note_anchor_holds()
         for rec in self.tasks.values():
             if rec.walk_due_s is not None and now >= rec.walk_due_s:
                 rec.walk_due_s = None
@@ -368,17 +369,34 @@ class TaskDesk:
                 lost.append(name)
         return lost
 
+    def _holds_anchor(self, rec: TaskRecord, member: str) -> bool:
+        """The operator's newest state of chain member ``member`` shows it in
+        relay mode at its anchor for ``rec``'s current roles."""
+        role = rec.roles.get(member)
+        st = self.op.states.get(member)
+        return role is not None and st is not None and st.mode == "relay" and st.stamp_s >= role.stamp_s \
+            and math.hypot(st.point[0] - role.anchor[0], st.point[1] - role.anchor[1]) <= 0.5
+
+    def _note_anchor_holds(self) -> None:
+        """Start or stop each chain member's held-since clock from the states
+        the operator has now (every step, so the clock does not depend on
+        when it is read)."""
+        for rec in self.tasks.values():
+            for member in [m for m in rec.held_from_s if not self._holds_anchor(rec, m)]:
+                del rec.held_from_s[member]
+            for member in rec.roles:
+                if member not in rec.held_from_s and self._holds_anchor(rec, member):
+                    rec.held_from_s[member] = self.op.states[member].stamp_s
+
     def _anchor_held_s(self, rec: TaskRecord, member: str) -> Optional[float]:
         """How long [s] chain member ``member`` has held its anchor for
         ``rec``'s current roles by its own states the operator has (from the
-        first such state to the newest), or None while it is not there."""
-        role = rec.roles.get(member)
-        st = self.op.states.get(member)
-        if role is None or st is None or st.mode != "relay" or st.stamp_s < role.stamp_s or \
-                math.hypot(st.point[0] - role.anchor[0], st.point[1] - role.anchor[1]) > 0.5:
-            rec.held_from_s.pop(member, None)
+        first such state seen at a step to the newest), or None while it is
+        not there."""
+        if not self._holds_anchor(rec, member):
             return None
-        return st.stamp_s - rec.held_from_s.setdefault(member, st.stamp_s)
+        stamp_s = self.op.states[member].stamp_s
+        return stamp_s - rec.held_from_s.get(member, stamp_s)
 
     def _silent_beside(self, rec: TaskRecord, name: str, neighbour: str, absent_s: float) -> bool:
         """``neighbour`` has held its anchor ``absent_s`` [s] by its own states
