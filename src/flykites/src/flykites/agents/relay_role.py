@@ -348,12 +348,32 @@ class RelayRole:
         return role.chain[role.index + 1] if role.index + 1 < len(role.chain) else OPERATOR
 
     def _forward_ping(self, src: str, ping: ChainPing, actions: List) -> None:
+        """Pass a heartbeat from the member below on up at once, if it is newer
+        than the one we hold."""
         role = self.role
         if role is None or role.task_id != ping.task_id or role.index < 1 or self.mode != "relay":
             return
-        if src == role.chain[role.index - 1]:
+        held = self.ping_held
+        if src == role.chain[role.index - 1] and \
+                (held is None or held.task_id != ping.task_id or ping.origin_s > held.origin_s):
             actions.append(Send(Packet(self.name, self._up_neighbour(role), ping)))
-            self.ping_heard_s = self.now
+            self.ping_held = ping
+            self.ping_heard_s = self.ping_sent_s = self.now
+
+    def _repeat_ping(self, actions: List) -> None:
+        """In a step that brought no new heartbeat from below, send the newest
+        we hold up again (not in the paper).  Without it a ping crossed the
+        chain only if every link carried it in its own step, so under
+        message loss a five-link chain lost 39 % of them and the operator
+        restarted T_k on a standing chain (speed-spread soak, cave_fingers 9).
+        A repeat brings the operator nothing new, so a real break still
+        stops the heartbeat there (TaskDesk.on_ping)."""
+        role, held = self.role, self.ping_held
+        if role is None or held is None or held.task_id != role.task_id or role.index < 1 or \
+                self.mode != "relay" or self.ping_sent_s >= self.now:
+            return
+        actions.append(Send(Packet(self.name, self._up_neighbour(role), held)))
+        self.ping_sent_s = self.now
 
     def _relay_move(self, obs: Observation, actions: List) -> None:
         """Transition to the anchor, then hold it; the task robot pings."""

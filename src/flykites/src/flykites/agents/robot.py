@@ -115,7 +115,9 @@ class FlyKitesRobot(RelayRole):
         self.up_linked_s = -math.inf        # when we last saw our up-neighbour while our chain stood (at the anchor)
         self.up_since_s = math.inf          # since when our up-neighbour has been in link (holes <= 3 s)
         self.up_seen_s = -math.inf          # when we last saw our up-neighbour in link
-        self.ping_heard_s = -math.inf       # when we last forwarded a heartbeat from below
+        self.ping_heard_s = -math.inf       # when we last forwarded a new heartbeat from below
+        self.ping_held: Optional[ChainPing] = None   # the newest heartbeat from below (repeated up, see RelayRole)
+        self.ping_sent_s = -math.inf        # the step in which we last sent a heartbeat up
         self.last_search_s = -math.inf      # when we last counted a wait for the operator as a miss
         self.role_taken_s = -math.inf       # when our current relay role reached us
         self.ask_since_s = -math.inf        # stamp of our first task-robot role for the task we wait at
@@ -166,6 +168,7 @@ class FlyKitesRobot(RelayRole):
             self._on_detection(det, now)
         for packet in obs.inbox:
             self._on_packet(packet, obs, actions)
+        self._repeat_ping(actions)
         if self.forward_notice is not None and now <= self.forward_until:
             actions.append(Send(Packet(self.name, self.forward_to, self.forward_notice)))
         self._spontaneous(obs, actions)

@@ -227,15 +227,20 @@ class TaskDesk:
     def on_ping(self, task_id: int, origin_s: Optional[float] = None) -> None:
         """A heartbeat of task ``task_id`` that left the task robot at ``origin_s``.
 
-        The task robot pings every step and each relay forwards at once, so
-        every step every link carries one ping: a hole in the origin times
-        is a step in which some link of the chain was down.  Until the chain
-        has been re-planned with short links such a hole restarts T_k (the
-        chain broke, Def. 2) and asks for that re-plan; afterwards a single
-        lost packet is tolerated up to PING_TIMEOUT_S, as on any radio."""
+        The task robot pings every step and each relay forwards a new ping
+        at once, so every step every link carries one ping: a hole in the
+        origin times is a step in which some link of the chain was down.
+        Until the chain has been re-planned with short links such a hole
+        restarts T_k (the chain broke, Def. 2) and asks for that re-plan;
+        afterwards lost packets are tolerated while new pings keep coming
+        (no new one for PING_TIMEOUT_S is a break, :meth:`tick`), as on any
+        radio.  A relay repeats the newest ping it holds in a step that
+        brought none (RelayRole._repeat_ping); such a repeat is no news."""
         rec = self.tasks.get(task_id)
         if rec is None or rec.status not in ("assigned", "active"):
             return
+        if origin_s is not None and origin_s <= rec.last_origin:
+            return      # a relay's repeat of a heartbeat we hold: nothing new came up the chain
         now = self.op.now
         op = self.op
         if rec.ping_since is None and op.is_walking():
