@@ -77,7 +77,7 @@ def test_the_operator_walks_only_once_a_robot_echoes_its_new_target():
 def test_a_told_walk_is_dropped_when_a_chain_is_planned_from_where_the_operator_stands():
     """A soak run: the echo came after a chain was assigned, the operator
     walked, and the chain's top link flickered for the rest of the task."""
-    from flykites.agents.task_desk import TaskRecord
+    from flykites.agents.task_record import TaskRecord
     op = operator_in_corridor(known_m=30.0)
     _ring_robot_visits(op, op.now)
     op._after_update("robot_1")
@@ -160,7 +160,7 @@ def test_a_walk_under_way_goes_on_when_a_told_walk_is_dropped_for_a_chain():
     """An emporium run: the drop set the target to the place mid-walk while
     the operator walked on, so it looked as walking for ever and the desk
     never started T_k."""
-    from flykites.agents.task_desk import TaskRecord
+    from flykites.agents.task_record import TaskRecord
     op = _announced_in_mid_walk()
     assert op._announced is not None
     op.desk.tasks[7] = TaskRecord(7, (20.0, 1.0), "robot_2", 1.0, 30.0, status="assigned")

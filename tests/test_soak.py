@@ -192,7 +192,7 @@ def test_a_task_given_up_for_a_robot_presumed_lost_holds_the_mission_open_while_
     """sep, cave seed 0: the task robot gave its wait up just before its
     chain's decision reached it, the operator presumed it lost, and the
     mission ended while the robot was on its way home (80 % of tasks)."""
-    from flykites.agents.task_desk import presumed_lost_reason
+    from flykites.agents.lost_robots import presumed_lost_reason
     from flykites.config import Config
     from flykites.sim.task_monitor import DEAD_TASK_ROBOT, TaskMonitor
     from flykites.world.tasks import TaskSpec

@@ -6,7 +6,8 @@ import math
 from flykites.agents.interface import MissionSetup
 from flykites.agents.operator import FlyKitesOperator
 from flykites.agents.packets import RelayAssignment, TaskNews
-from flykites.agents.task_desk import NOTICE_S, TIGHT_LINK_MARGIN, TaskRecord
+from flykites.agents.task_desk import TIGHT_LINK_MARGIN
+from flykites.agents.task_record import NOTICE_S, TaskRecord
 from flykites.config import Config
 
 ROBOTS = ("robot_1", "robot_2", "robot_3")

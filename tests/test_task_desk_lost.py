@@ -223,7 +223,7 @@ def walked_for_chain(status: str = "assigned"):
 
 
 def test_an_operator_nobody_reaches_after_walking_for_a_chain_walks_back():
-    from flykites.agents.task_desk import WALK_BACK_T_H
+    from flykites.agents.lost_robots import WALK_BACK_T_H
     op, rec = walked_for_chain()
     op.returns["robot_4"] = 90.0                       # the last robot that reached the operator
     op.now = 100.0 + 0.5 * WALK_BACK_T_H * op.config.return_latency_s
@@ -238,7 +238,7 @@ def test_an_operator_nobody_reaches_after_walking_for_a_chain_walks_back():
 def test_an_operator_left_alone_after_its_chain_was_planned_again_walks_back():
     # The chain it walked for was given up ("confirmed" again) and nobody
     # knows where the operator stands now: it still walks back.
-    from flykites.agents.task_desk import WALK_BACK_T_H
+    from flykites.agents.lost_robots import WALK_BACK_T_H
     op, rec = walked_for_chain("confirmed")
     op.returns["robot_4"] = 110.0                      # the messenger that took the decision
     op.now = 110.0 + 0.9 * WALK_BACK_T_H * op.config.return_latency_s
@@ -250,7 +250,7 @@ def test_an_operator_left_alone_after_its_chain_was_planned_again_walks_back():
 
 
 def test_an_operator_a_robot_reached_after_its_walk_stays_however_long_the_next_one_takes():
-    from flykites.agents.task_desk import WALK_BACK_T_H
+    from flykites.agents.lost_robots import WALK_BACK_T_H
     op, rec = walked_for_chain()
     op.returns["robot_4"] = 300.0                      # it knows the new place and spreads it
     op.now = 300.0 + 2.0 * WALK_BACK_T_H * op.config.return_latency_s
@@ -308,7 +308,7 @@ def first_relay_holds(op: FlyKitesOperator, rec, from_s: float, to_s: float, tas
 def test_a_task_robot_gone_from_p_k_while_its_first_relay_holds_the_anchor_is_presumed_lost():
     """cave_fingers soak run 9: i_k died while its chain formed, and the
     relays held their anchors for 16 T_h."""
-    from flykites.agents.task_desk import TASK_ROBOT_ABSENT_T_H
+    from flykites.agents.lost_robots import TASK_ROBOT_ABSENT_T_H
     op, rec = chain_assigned_at_10s()
     absent_s = TASK_ROBOT_ABSENT_T_H * op.config.return_latency_s
     op.states["robot_2"] = RobotState("robot_2", (3.0, 3.0), 20.0, "task", (), "", "")   # at p_k, then it died
@@ -323,7 +323,7 @@ def test_the_anchor_hold_counts_from_the_first_state_at_the_anchor_the_desk_step
     """The held-since clock starts at the step that first sees the relay at
     its anchor, not when a re-plan first asks (soak cave 25 changed with how
     often the desk asked)."""
-    from flykites.agents.task_desk import TASK_ROBOT_ABSENT_T_H
+    from flykites.agents.lost_robots import TASK_ROBOT_ABSENT_T_H
     op, rec = chain_assigned_at_10s()
     absent_s = TASK_ROBOT_ABSENT_T_H * op.config.return_latency_s
     op.states["robot_2"] = RobotState("robot_2", (3.0, 3.0), 20.0, "task", (), "", "")   # at p_k, then it died
@@ -499,7 +499,7 @@ def down_neighbour_holds(op: FlyKitesOperator, from_s: float, to_s: float, relay
 def test_a_dead_relay_whose_down_neighbour_holds_its_anchor_is_presumed_lost_before_16_t_h():
     """Soak cave_fingers 48: a relay died while its chain formed, and the
     operator planned the task again only 16 T_h after its role."""
-    from flykites.agents.task_desk import RELAY_ABSENT_T_H
+    from flykites.agents.lost_robots import RELAY_ABSENT_T_H
     op, rec = two_relay_chain_at_10s()
     t_h = op.config.return_latency_s
     absent_s = RELAY_ABSENT_T_H * t_h

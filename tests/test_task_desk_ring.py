@@ -6,7 +6,7 @@ from flykites.agents.interface import MissionSetup
 from flykites.agents.operator import FlyKitesOperator
 from flykites.agents.packets import PlanEvent, RelayAssignment, RobotState
 from flykites.agents.robot import FlyKitesRobot
-from flykites.agents.task_desk import TaskRecord
+from flykites.agents.task_record import TaskRecord
 from flykites.config import Config
 
 ROBOTS = ("robot_1", "robot_2", "robot_3")

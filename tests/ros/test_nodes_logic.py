@@ -260,7 +260,7 @@ def test_monitor_checks_tasks_from_true_poses_and_waits_for_them():
 
 
 def test_monitor_keeps_the_mission_open_for_a_task_whose_robot_was_only_presumed_lost():
-    from flykites.agents.task_desk import presumed_lost_reason
+    from flykites.agents.lost_robots import presumed_lost_reason
     from flykites.comm import LineOfSightModel
     from flykites.world.tasks import TaskSpec
     g = corridor()

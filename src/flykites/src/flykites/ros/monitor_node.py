@@ -33,7 +33,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from flykites.agents.interface import OPERATOR, AgentEvent
-from flykites.agents.task_desk import is_provisional
+from flykites.agents.lost_robots import is_provisional
 from flykites.grid import Grid
 from flykites.mapping import coverage, known_free_area_m2, reachable_mask
 from flykites.sim.metrics import task_entries, task_summary

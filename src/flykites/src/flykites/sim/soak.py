@@ -45,7 +45,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ..agents.interface import OPERATOR
-from ..agents.task_desk import is_provisional
+from ..agents.lost_robots import is_provisional
 from ..errors import InputError
 from .task_monitor import DEAD_TASK_ROBOT
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Set, Tuple
 
 from ..agents.interface import OPERATOR
-from ..agents.task_desk import is_provisional
+from ..agents.lost_robots import is_provisional
 from ..config import Config
 from ..world.tasks import TaskSpec
 
