@@ -1017,3 +1017,34 @@ def test_a_planner_plans_no_next_meeting_with_a_partner_that_left_for_a_chain(pa
     assert hs.agreement is not None
     assert (hs.agreement.next_meeting.kind == "meet") == plans_meeting
     assert any(e.kind == "meet" and e.partner == "robot_3" for e in planner.plan) == plans_meeting
+
+
+def test_a_robot_leaves_a_role_of_a_chain_that_a_newer_chain_of_its_task_leaves_it_out_of():
+    """The operator planned task 3 again with other robots (after a walk
+    back): a relay of the old chain that hears of the new one goes home at
+    once, the old role does not come back, a robot offered its old role
+    together with the new chain does not take it, and a member of the new
+    chain takes its new role."""
+    from flykites.agents.packets import DataExchange, RelayAssignment
+    old_chain, new_chain = ("robot_7", "robot_8", "robot_2", "robot_4"), ("robot_7", "robot_5")
+    old = {n: RelayAssignment(3, n, (1.0 + 0.2 * k, 1.0), k, old_chain, 1148.0) for k, n in enumerate(old_chain)}
+    new = tuple(RelayAssignment(3, n, (1.0, 1.0 + 0.2 * k), k, new_chain, 1670.0) for k, n in enumerate(new_chain))
+    holder = robot("robot_8", "robot_7", "robot_1")
+    holder.here, holder.now = (1.2, 1.0), 1700.0
+    holder._take_role(old["robot_8"])
+    holder._absorb(DataExchange("robot_7", 1700.0, relays=(old["robot_8"],)))    # nothing newer: it keeps it
+    assert holder.role == old["robot_8"]
+    holder._absorb(DataExchange("robot_7", 1700.5, relays=(old["robot_8"],) + new))
+    assert holder.role is None and holder.mode == "spread" and [e.kind for e in holder.plan] == ["return"]
+    assert "role_superseded" in [e.kind for e in holder.log.drain()]
+    holder.now = 1701.0
+    holder._absorb(DataExchange("robot_7", 1701.0, relays=(old["robot_8"],)))    # the old role once more
+    assert holder.role is None
+    late = robot("robot_4", "robot_3", "robot_5")
+    late.now = 1710.0
+    late._absorb(DataExchange("robot_2", 1710.0, relays=(old["robot_4"],) + new))
+    assert late.role is None and late.mode == "spread"
+    member = robot("robot_5", "robot_4", "robot_6")
+    member.now = 1710.0
+    member._absorb(DataExchange("robot_2", 1710.0, relays=tuple(old.values()) + new))
+    assert member.role == new[1]

@@ -64,6 +64,8 @@ class RelayRole:
             return
         if self.role is not None and self.role.stamp_s >= ra.stamp_s:
             return
+        if self._superseded(ra):
+            return
         direct = self.role is not None or self.mode in ("relay", "task")
         if ra.index == 0 and ra.wait_since_s >= 0.0:
             # The operator's clock: it restarts the wait when it reopens the
@@ -99,6 +101,30 @@ class RelayRole:
         if self.handshake is not None and self.handshake.partner not in [e.partner for e in self.plan]:
             self.handshake = None
         self.log.add(self.now, "relay_role", task_id=ra.task_id, index=ra.index, direct=direct)
+
+    def _superseded(self, ra: RelayAssignment) -> bool:
+        """We know a newer chain of ``ra``'s task that leaves us out: the
+        operator planned the task again with other robots (after a walk back,
+        or without a member presumed lost), so ``ra`` is stale.  Not in the
+        paper; without it stale roles went on spreading with the fleet's data
+        and their robots held anchors of a chain that no longer existed,
+        until RELAY_GIVE_UP_T_H (soak, emporium seed 21: the next task's own
+        robot held one for 960 s)."""
+        return any(o.task_id == ra.task_id and o.stamp_s > ra.stamp_s and o.chain and self.name not in o.chain
+                   for o in self.relays.values())
+
+    def _drop_superseded_role(self) -> None:
+        """Leave a role :meth:`_superseded` by a newer chain and bring our
+        data home, where the operator puts us back into the ring (as after
+        :meth:`_give_up_role`, but at once).  A later role for the task is
+        still taken."""
+        role = self.role
+        self.abandoned[role.task_id] = role.stamp_s
+        self.role = None
+        self.mode = "spread"
+        self.pred = self.succ = ""
+        self.plan = [PlanEvent("return", OPERATOR, self._operator_point(), self.now)]
+        self.log.add(self.now, "role_superseded", task_id=role.task_id, index=role.index)
 
     def _knows_decision(self, partner: str) -> bool:
         """Evidence (its state, spread in the fleet's data) that ``partner``

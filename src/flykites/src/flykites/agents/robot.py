@@ -268,8 +268,11 @@ class FlyKitesRobot(RelayRole):
         held = self.role
         for ra in data.relays:
             self._note_relay(ra)
+        for ra in data.relays:          # after all are noted: a newer chain may leave ours out (_superseded)
             if ra.robot == self.name:
                 self._take_role(ra)
+        if self.role is not None and self._superseded(self.role):
+            self._drop_superseded_role()
         for rc in data.ring_changes:
             mine = self.ring_changes.get(rc.robot)
             if mine is None or rc.stamp_s > mine.stamp_s:
