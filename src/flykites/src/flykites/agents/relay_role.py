@@ -118,13 +118,19 @@ class RelayRole:
         data home, where the operator puts us back into the ring (as after
         :meth:`_give_up_role`, but at once).  A later role for the task is
         still taken."""
+        role = self._leave_role_for_home()
+        self.log.add(self.now, "role_superseded", task_id=role.task_id, index=role.index)
+
+    def _leave_role_for_home(self) -> RelayAssignment:
+        """Leave our role (returned) and bring our data home; a later role
+        for the same task is still taken."""
         role = self.role
         self.abandoned[role.task_id] = role.stamp_s
         self.role = None
         self.mode = "spread"
         self.pred = self.succ = ""
         self.plan = [PlanEvent("return", OPERATOR, self._operator_point(), self.now)]
-        self.log.add(self.now, "role_superseded", task_id=role.task_id, index=role.index)
+        return role
 
     def _knows_decision(self, partner: str) -> bool:
         """Evidence (its state, spread in the fleet's data) that ``partner``
@@ -339,13 +345,8 @@ class RelayRole:
         operator re-inserts it (not in the paper: a chain member may die, or
         the decision may not reach the others).  A later role for the same
         task is still taken."""
-        role = self.role
-        self.abandoned[role.task_id] = role.stamp_s
+        role = self._leave_role_for_home()
         self.gave_up_s[role.task_id] = self.now
-        self.role = None
-        self.mode = "spread"
-        self.pred = self.succ = ""
-        self.plan = [PlanEvent("return", OPERATOR, self._operator_point(), self.now)]
         self.log.add(self.now, "relay_gave_up", task_id=role.task_id, index=role.index)
 
     def _track_chain(self, role: RelayAssignment, obs: Observation) -> bool:
