@@ -374,13 +374,17 @@ class RelayRole:
     def _up_neighbour(self, role: RelayAssignment) -> str:
         return role.chain[role.index + 1] if role.index + 1 < len(role.chain) else OPERATOR
 
+    def _carries_heartbeat(self, task_id: int) -> bool:
+        """We are a relay holding our place in ``task_id``'s chain."""
+        role = self.role
+        return role is not None and role.task_id == task_id and role.index >= 1 and self.mode == "relay"
+
     def _forward_ping(self, src: str, ping: ChainPing, actions: List) -> None:
         """Pass a heartbeat from the member below on up at once, if it is newer
         than the one we hold."""
-        role = self.role
-        if role is None or role.task_id != ping.task_id or role.index < 1 or self.mode != "relay":
+        if not self._carries_heartbeat(ping.task_id):
             return
-        held = self.ping_held
+        role, held = self.role, self.ping_held
         if src == role.chain[role.index - 1] and \
                 (held is None or held.task_id != ping.task_id or ping.origin_s > held.origin_s):
             actions.append(Send(Packet(self.name, self._up_neighbour(role), ping)))
@@ -395,11 +399,10 @@ class RelayRole:
         restarted T_k on a standing chain (speed-spread soak, cave_fingers 9).
         A repeat brings the operator nothing new, so a real break still
         stops the heartbeat there (TaskDesk.on_ping)."""
-        role, held = self.role, self.ping_held
-        if role is None or held is None or held.task_id != role.task_id or role.index < 1 or \
-                self.mode != "relay" or self.ping_sent_s >= self.now:
+        held = self.ping_held
+        if held is None or not self._carries_heartbeat(held.task_id) or self.ping_sent_s >= self.now:
             return
-        actions.append(Send(Packet(self.name, self._up_neighbour(role), held)))
+        actions.append(Send(Packet(self.name, self._up_neighbour(self.role), held)))
         self.ping_sent_s = self.now
 
     def _relay_move(self, obs: Observation, actions: List) -> None:

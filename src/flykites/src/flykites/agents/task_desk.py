@@ -170,7 +170,7 @@ class TaskDesk(LostRobotWatch, RingTransitions):
             # was never served).
             rec.last_ping = now
             if origin_s is not None:
-                rec.last_origin = max(rec.last_origin, origin_s)
+                rec.last_origin = origin_s
             return
         if rec.ping_since is None:
             rec.ping_since = now
@@ -184,7 +184,7 @@ class TaskDesk(LostRobotWatch, RingTransitions):
                 self._ask_tighten(rec)
         rec.last_ping = now
         if origin_s is not None:
-            rec.last_origin = max(rec.last_origin, origin_s)
+            rec.last_origin = origin_s      # newer than the last (the early return above)
 
     def _ask_tighten(self, rec: TaskRecord) -> None:
         if not rec.tighten and rec.link_margin > TIGHT_LINK_MARGIN:
