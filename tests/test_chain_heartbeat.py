@@ -5,6 +5,7 @@ none; the operator counts T_k from new pings only (Def. 2)."""
 import random
 from typing import Dict, List, Optional, Tuple
 
+from flykites.agents.base import link_runs
 from flykites.agents.interface import OPERATOR, MissionSetup, Packet, Send
 from flykites.agents.operator import FlyKitesOperator
 from flykites.agents.packets import ChainPing, RelayAssignment, TaskNews
@@ -83,34 +84,46 @@ def test_a_repeated_ping_neither_starts_nor_keeps_t_k():
     assert rec.status == "active" and rec.ping_since == op.now
 
 
-def chain_breaks(loss_p: float, seconds: float, cut: Optional[Tuple[float, float]] = None, seed: int = 0) -> int:
+def chain_breaks(loss_p: float, seconds: float, cut: Optional[Tuple[float, float]] = None, seed: int = 0,
+                 restarts: Optional[List[float]] = None) -> int:
     """Run a standing five-link chain's heartbeat for ``seconds`` [s] of
     0.5 s steps, each packet lost with probability ``loss_p`` (seeded), and
     the link between robot_2 and robot_3 down from ``cut[0]`` to ``cut[1]``
-    [s]; return how many breaks the operator counted."""
+    [s]; return how many breaks the operator counted (and append to
+    ``restarts`` each time from which it counted T_k again after one)."""
     rng = random.Random(seed)
     op = FlyKitesOperator(SETUP, Config(), script={})
-    active_task(op)
+    rec = active_task(op)
     relays = [relay(k) for k in range(1, len(CHAIN))]
+    members = CHAIN + (OPERATOR,)
+
+    def linked(a: str, b: str, t: float) -> bool:
+        return not (cut is not None and cut[0] <= t < cut[1] and {a, b} == {"robot_2", "robot_3"})
+
     in_flight: List[Packet] = []
     breaks, t = 0, 0.0
     while t < seconds:
         inbox: Dict[str, List[Packet]] = {}
         for p in in_flight:
-            down = cut is not None and cut[0] <= t < cut[1] and {p.src, p.dst} == {"robot_2", "robot_3"}
-            if not down and rng.random() >= loss_p:
+            if linked(p.src, p.dst, t) and rng.random() >= loss_p:
                 inbox.setdefault(p.dst, []).append(p)
         actions: List = [Send(Packet("robot_1", "robot_2", ChainPing(TASK, t)))]     # i_k pings every step
-        for r in relays:
+        for k, r in enumerate(relays, start=1):
             r.now = t
+            r.link_since = link_runs(r.link_since, [n for n in (members[k - 1], members[k + 1]) if linked(r.name, n, t)], t)
             for p in inbox.get(r.name, []):
                 r._forward_ping(p.src, p.body, actions)
             r._repeat_ping(actions)
         op.now = t
+        op.link_since = link_runs(op.link_since, ["robot_5"], t)
         for p in inbox.get(OPERATOR, []):
-            op.desk.on_ping(TASK, p.body.origin_s)
+            op._on_ping(p.src, p.body)
         op.desk.tick()
-        breaks += sum(e.kind == "task_chain_break" for e in op.log.drain())
+        for e in op.log.drain():
+            if e.kind == "task_chain_break":
+                breaks += 1
+        if restarts is not None and rec.ping_since is not None and rec.ping_since not in restarts[-1:] and breaks:
+            restarts.append(rec.ping_since)
         in_flight = [a.packet for a in actions]
         t += 0.5
     return breaks
@@ -127,4 +140,16 @@ def test_message_loss_on_a_standing_chain_seldom_reads_as_a_break():
 def test_a_real_break_below_the_top_relay_stops_the_heartbeat_despite_the_repeats():
     assert chain_breaks(0.0, 60.0) == 0
     assert chain_breaks(0.0, 60.0, cut=(20.0, 23.0)) == 1       # 3 s without the link: T_k restarts
-    assert chain_breaks(0.0, 60.0, cut=(20.0, 21.0)) == 0       # 1 s: within PING_TIMEOUT_S, as before
+
+
+def test_a_link_down_for_a_single_step_restarts_t_k_from_its_return_even_when_repeats_fill_the_hole():
+    """Def. 2: one step without the link is a break.  The member below it
+    says since when its up-link stands, so the operator tells a flicker from
+    lost packets (which leave the same holes in the heartbeat)."""
+    for cut in ((20.0, 20.5), (20.0, 21.0)):
+        restarts: List[float] = []
+        assert chain_breaks(0.0, 60.0, cut=cut, restarts=restarts) == 1
+        assert restarts == [cut[1]]             # counted from the first step the link stood again
+        restarts = []
+        assert chain_breaks(0.1, 60.0, cut=cut, restarts=restarts, seed=3) >= 1
+        assert cut[1] in restarts

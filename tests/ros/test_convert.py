@@ -47,7 +47,7 @@ AGREEMENT = MeetingAgreement("robot_1", "robot_2", EVENT, partner_goals=((1.0, 2
                              messenger="robot_2", return_event=PlanEvent("return", "operator", (0.0, 0.0), 200.0))
 RING = RingChange("robot_3", 61.0, pred="robot_4", succ="-", drop_partner="robot_2",
                   events=(EVENT, RELAY_EVENT), task_id=7)
-PING = ChainPing(7, 64.25)
+PING = ChainPing(7, 64.25, linked_since_s=60.5)
 NOTICE = ChainNotice(7, "done", 80.0, ring_changes=(RING, RingChange("robot_1", 80.0, succ="robot_3")),
                      relays=(RELAY,))
 
@@ -230,8 +230,9 @@ def test_chain_bodies_round_trip_any_values(task_id, stamp, status, robots, orig
                          relays=tuple(RelayAssignment(task_id, r, (stamp, origin), i, chain=tuple(robots))
                                       for i, r in enumerate(robots)))
     assert convert.msg_to_packet(wire(convert.packet_to_msg(Packet("a", "b", notice)))).body == notice
-    ping = ChainPing(task_id, origin)
-    assert convert.msg_to_packet(wire(convert.packet_to_msg(Packet("a", "b", ping)))).body == ping
+    for since in (stamp, -math.inf):       # -inf: a sender that does not say
+        ping = ChainPing(task_id, origin, linked_since_s=since)
+        assert convert.msg_to_packet(wire(convert.packet_to_msg(Packet("a", "b", ping)))).body == ping
 
 
 def test_unsupported_bodies_are_refused():

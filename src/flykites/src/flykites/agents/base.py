@@ -9,7 +9,7 @@ robot reached and scanned from.
 
 import math
 import weakref
-from typing import Callable, List, Optional, Sequence, Set, Tuple
+from typing import Callable, Dict, Iterable, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -57,6 +57,13 @@ class ScannedGoals:
     def unscanned(self, frontiers: Sequence[Frontier]) -> List[Frontier]:
         """The frontiers whose goal we have not scanned from, in their order."""
         return [f for f in frontiers if _goal_key(f.goal) not in self._keys]
+
+
+def link_runs(previous: Dict[str, float], neighbours: Iterable[str], now: float) -> Dict[str, float]:
+    """For each agent in link this step (``Observation.neighbours``), the
+    time [s] since which it has been in link without a hole, given the same
+    map of the last step: one step out of link starts a new run."""
+    return {n: previous.get(n, now) for n in neighbours}
 
 
 def distance(a: Point, b: Point) -> float:

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..config import Config
 from ..nav import GraphPool
-from .base import Driver, EventLog, MapKnowledge, distance, keeps_links
+from .base import Driver, EventLog, MapKnowledge, distance, keeps_links, link_runs
 from .interface import OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send
 from .packets import ChainPing, DataExchange, OperatorState, RobotState, TaskNews, as_pairs
 from .task_desk import DeskOptions, TaskDesk
@@ -67,9 +67,16 @@ class FlyKitesOperator:
         options = desk_options or DeskOptions(operator_moves=move)
         self.desk = TaskDesk(self, script or {}, options)
         self.contacts_now: set = set()
+        self.link_since: Dict[str, float] = {}   # agent in link -> since when, without a hole (base.link_runs)
         self._pending_walk: Optional[Point] = None
         self._walk_link_to: Optional[Point] = None  # the chain member the walk's end must see (set_target)
         self._announced: Optional[Point] = None     # a walk of our own, told but not yet echoed
+
+    def _on_ping(self, src: str, ping: ChainPing) -> None:
+        """A chain's heartbeat from ``src``: the run of the top link, as we
+        see it, joins those of the links below (see RelayRole._forward_ping)."""
+        since = max(ping.linked_since_s, self.link_since.get(src, -math.inf))
+        self.desk.on_ping(ping.task_id, ping.origin_s, since)
 
     def known_map(self) -> np.ndarray:
         return self.knowledge.data
@@ -80,6 +87,7 @@ class FlyKitesOperator:
     def step(self, obs: Observation):
         self.now = obs.time_s
         self.here = obs.pose.xy
+        self.link_since = link_runs(self.link_since, obs.neighbours, self.now)
         actions: List = []
         updated = []
         for packet in obs.inbox:
@@ -88,7 +96,7 @@ class FlyKitesOperator:
                 self._absorb(packet.src, body)
                 updated.append(packet.src)
             elif isinstance(body, ChainPing):
-                self.desk.on_ping(body.task_id, body.origin_s)
+                self._on_ping(packet.src, body)
         self.contacts_now = set(updated)
         if self.serves_tasks:
             self.desk.tick()

@@ -5,6 +5,7 @@ Each type has a one-to-one ROS message in ``flykites_msgs`` (see
 keep them without copying.
 """
 
+import math
 from dataclasses import dataclass
 from typing import Dict, Optional, Tuple
 
@@ -112,10 +113,17 @@ class RingChange:
 @dataclass(frozen=True)
 class ChainPing:
     """Heartbeat from the task robot i_k along its relay chain to the
-    operator: the operator counts T_k only while pings arrive (Def. 2)."""
+    operator: the operator counts T_k only while pings arrive (Def. 2).
+
+    ``linked_since_s`` [s] is the latest start of an unbroken run of link
+    among the chain's links the ping has crossed, each seen by its lower
+    member (not in the paper): lost packets leave holes in the heartbeat
+    that a flickering link also leaves, and only the robots see which it
+    was.  ``-inf`` when the sender does not say."""
 
     task_id: int
     origin_s: float
+    linked_since_s: float = -math.inf
 
 
 @dataclass(frozen=True)

@@ -381,12 +381,16 @@ class RelayRole:
 
     def _forward_ping(self, src: str, ping: ChainPing, actions: List) -> None:
         """Pass a heartbeat from the member below on up at once, if it is newer
-        than the one we hold."""
+        than the one we hold, with the run of the link it came over folded
+        into its ``linked_since_s`` (none when our view of links lacks the
+        sender: over ROS the neighbours topic may lag the packets)."""
         if not self._carries_heartbeat(ping.task_id):
             return
         role, held = self.role, self.ping_held
         if src == role.chain[role.index - 1] and \
                 (held is None or held.task_id != ping.task_id or ping.origin_s > held.origin_s):
+            since = max(ping.linked_since_s, self.link_since.get(src, -math.inf))
+            ping = dataclasses.replace(ping, linked_since_s=since)
             actions.append(Send(Packet(self.name, self._up_neighbour(role), ping)))
             self.ping_held = ping
             self.ping_heard_s = self.ping_sent_s = self.now

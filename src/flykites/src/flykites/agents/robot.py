@@ -26,7 +26,7 @@ import numpy as np
 from ..config import Config
 from ..nav import GraphPool
 from ..spread.coordination import EXCHANGE_S, next_meeting
-from .base import AT_POINT_M, CHECK_PERIOD_S, Driver, EventLog, MapKnowledge, ScannedGoals, distance
+from .base import AT_POINT_M, CHECK_PERIOD_S, Driver, EventLog, MapKnowledge, ScannedGoals, distance, link_runs
 from .interface import (OPERATOR, MissionSetup, NavStatus, Observation, Packet, Send, Stop)
 from .packets import (CLOSED_STATUSES, ChainNotice, ChainPing, DataExchange, MeetingAgreement, OperatorState,
                       PlanEvent, RelayAssignment, RingChange, RobotState, TaskNews, as_pairs)
@@ -107,6 +107,7 @@ class FlyKitesRobot(RelayRole):
         self.heard: Dict[str, float] = {}          # newest data stamp received from each agent
         self.partner_heard: Dict[str, float] = {}  # newest of our stamps each agent says it holds
         self.prev_neighbours: frozenset = frozenset()
+        self.link_since: Dict[str, float] = {}   # agent in link -> since when, without a hole (base.link_runs)
         self.together: Dict[str, bool] = {}   # still in range since our last meeting (not yet parted, IV)
         self.misses: Dict[str, int] = {}
         self.searched: List[Point] = []     # places the operator was looked for in vain
@@ -161,6 +162,7 @@ class FlyKitesRobot(RelayRole):
     def step(self, obs: Observation):
         self.now = now = obs.time_s
         self.here = obs.pose.xy
+        self.link_since = link_runs(self.link_since, obs.neighbours, now)
         self.knowledge.apply(obs.scan)
         self.scanned.note(obs.nav, self.driver.goal, self.here)
         actions: List = []

@@ -143,8 +143,10 @@ class TaskDesk(LostRobotWatch, RingTransitions):
         if news.task_id in self.rejected:
             self.reject_task(news.task_id, self.rejected[news.task_id])
 
-    def on_ping(self, task_id: int, origin_s: Optional[float] = None) -> None:
-        """A heartbeat of task ``task_id`` that left the task robot at ``origin_s``.
+    def on_ping(self, task_id: int, origin_s: Optional[float] = None,
+                linked_since_s: float = -math.inf) -> None:
+        """A heartbeat of task ``task_id`` that left the task robot at ``origin_s``
+        over links that have all stood since ``linked_since_s`` [s].
 
         The task robot pings every step and each relay forwards a new ping
         at once, so every step every link carries one ping: a hole in the
@@ -154,7 +156,12 @@ class TaskDesk(LostRobotWatch, RingTransitions):
         afterwards lost packets are tolerated while new pings keep coming
         (no new one for PING_TIMEOUT_S is a break, :meth:`tick`), as on any
         radio.  A relay repeats the newest ping it holds in a step that
-        brought none (RelayRole._repeat_ping); such a repeat is no news."""
+        brought none (RelayRole._repeat_ping); such a repeat is no news.
+        A hole that only a flickering link made is not tolerated: each
+        member says since when its up-link stood (``ChainPing``), and T_k
+        counts from the latest such start (a soak run counted T_k through a
+        one-step flicker, declared the task done 14.5 s before the true chain
+        had stood for T_k, and the task was never served)."""
         rec = self.tasks.get(task_id)
         if rec is None or rec.status not in ("assigned", "active"):
             return
@@ -177,11 +184,19 @@ class TaskDesk(LostRobotWatch, RingTransitions):
             rec.status = "active"
             rec.op_from = None        # the chain reached the operator: its place is known
             self.op.log.add(now, "task_chain_up", task_id=task_id)
+        elif origin_s is not None and origin_s - rec.last_origin > 1.5 * self.op.config.dt_s and \
+                rec.link_margin > TIGHT_LINK_MARGIN:
+            rec.ping_gaps += 1
+            rec.ping_since = now
+            self._ask_tighten(rec)
+        elif linked_since_s > rec.ping_since:
+            # A link of the chain was down after T_k started (Def. 2: a break).
+            rec.ping_since = linked_since_s
+            rec.ping_gaps += 1
+            self.op.log.add(now, "task_chain_break", task_id=task_id, linked_since_s=linked_since_s)
+            self._ask_tighten(rec)
         elif origin_s is not None and origin_s - rec.last_origin > 1.5 * self.op.config.dt_s:
             rec.ping_gaps += 1
-            if rec.link_margin > TIGHT_LINK_MARGIN:
-                rec.ping_since = now
-                self._ask_tighten(rec)
         rec.last_ping = now
         if origin_s is not None:
             rec.last_origin = origin_s      # newer than the last (the early return above)

@@ -232,11 +232,13 @@ def ring_change_from_msg(msg: fm.RingChange) -> RingChange:
 
 
 def chain_ping_to_msg(ping: ChainPing) -> fm.ChainPing:
-    return fm.ChainPing(task_id=int(ping.task_id), origin_s=float(ping.origin_s))
+    return fm.ChainPing(task_id=int(ping.task_id), origin_s=float(ping.origin_s),
+                        linked_since_s=float(ping.linked_since_s))
 
 
 def chain_ping_from_msg(msg: fm.ChainPing) -> ChainPing:
-    return ChainPing(task_id=int(msg.task_id), origin_s=float(msg.origin_s))
+    return ChainPing(task_id=int(msg.task_id), origin_s=float(msg.origin_s),
+                     linked_since_s=float(msg.linked_since_s))
 
 
 def chain_notice_to_msg(notice: ChainNotice) -> fm.ChainNotice:
