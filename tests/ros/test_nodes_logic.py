@@ -326,8 +326,9 @@ def test_radio_bodies_without_a_message_round_trip_exactly():
         again = convert_extra.dataclass_body_from_blob(convert_extra.dataclass_body_to_blob(lossy))
         assert again.ring_changes == lossy.ring_changes
     if hasattr(packets, "ChainPing"):       # task-layer bodies flykites_msgs has no message for
-        ping = packets.ChainPing(task_id=2, origin_s=40.5)
-        assert convert_extra.dataclass_body_from_blob(convert_extra.dataclass_body_to_blob(ping)) == ping
+        for since in (-math.inf, 38.0):    # -inf (not said) is no JSON number: it must not come back as None
+            ping = packets.ChainPing(task_id=2, origin_s=40.5, linked_since_s=since)
+            assert convert_extra.dataclass_body_from_blob(convert_extra.dataclass_body_to_blob(ping)) == ping
     back = convert_extra.dataclass_body_from_blob(convert_extra.dataclass_body_to_blob(body))
     assert back.returns == body.returns and back.meeting_with == "robot_2"
     assert np.array_equal(back.map, body.map) and back.map.dtype == np.int8

@@ -178,6 +178,8 @@ def _encode(value: Any) -> Any:
         return [_encode(v) for v in value]
     if isinstance(value, dict):
         return {"__d__": [[_encode(k), _encode(v)] for k, v in value.items()]}
+    if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        return {"__f__": repr(float(value))}      # +-inf and nan are not JSON; _plain would make them None
     return _plain(value)
 
 
@@ -199,6 +201,8 @@ def _decode(value: Any) -> Any:
         return tuple(_decode(v) for v in value["__t__"])
     if "__d__" in value:
         return {_decode(k): _decode(v) for k, v in value["__d__"]}
+    if "__f__" in value:
+        return float(value["__f__"])
     return value
 
 
