@@ -207,3 +207,34 @@ def test_a_task_given_up_for_a_robot_presumed_lost_holds_the_mission_open_while_
     reasons[1] = presumed_lost_reason("robot_2")
     engine.bodies["robot_2"].alive = False
     assert monitor.all_finished(engine) and monitor.unservable[1] == DEAD_TASK_ROBOT
+
+
+def test_a_task_the_operator_declares_done_before_the_true_chain_held_it_is_an_early_end():
+    from flykites.agents.interface import event
+    from flykites.config import Config
+    from flykites.sim.recorder import Recorder
+    from flykites.sim.soak import RunResult, judge
+    from flykites.sim.task_monitor import TaskMonitor
+    from flykites.world.tasks import TaskSpec
+    recorder = Recorder([OPERATOR], np.ones((4, 4), dtype=bool), sample_interval_s=5.0)
+    monitor = TaskMonitor([TaskSpec(1, (0.0, 0.0), 1.0, 60.0), TaskSpec(2, (0.0, 0.0), 1.0, 60.0)], None, Config())
+    monitor.tasks[2].completed_s = 90.0                     # the truth: task 2 held T_k, task 1 did not
+    grid = np.zeros((4, 4), dtype=np.int8)
+    engine = _fake_engine(grid, grid)
+    engine.observers = [recorder, monitor]
+    watch = SoakWatch()
+    engine.time_s = 100.0
+    recorder.trace.events += [event(100.0, OPERATOR, "task_done", task_id=2),
+                              event(100.0, "robot_1", "task_done", task_id=1)]   # only the operator's word counts
+    watch(engine)
+    assert watch.early_ends == []
+    engine.time_s = 100.5
+    recorder.trace.events.append(event(100.5, OPERATOR, "task_done", task_id=1))
+    watch(engine)
+    assert watch.early_ends == [(100.5, 1)]
+    metrics = {"operator_map_time_s": 80.0, "sim_s": 100.5, "operator_coverage": 1.0,
+               "tasks": [{"id": 1, "robot": "robot_1", "completed_s": None, "unservable_reason": "x"},
+                         {"id": 2, "robot": "robot_1", "completed_s": 90.0}]}
+    out = RunResult(world="w", seed=0)
+    judge(out, SimpleNamespace(metrics=metrics, engine=engine, reachable=np.ones((4, 4), dtype=bool)), watch)
+    assert out.early_ends == 1 and "task 1 at t=100.5 s" in out.details["early_ends"]

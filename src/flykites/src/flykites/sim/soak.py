@@ -24,6 +24,12 @@ observer looks at the true state after every engine step and reports:
   tasks are listed as ``tasks_not_served``.  The task of a robot that died
   is not servable (nobody needs help there); it is listed in the details.
 
+Not a failure by itself, each run also counts its ``early_ends``: tasks the
+operator declared done while the true chain (Def. 2, the task monitor) had
+not yet held them for T_k.  Such a task is served only if its chain happens
+to stand long enough after the operator's word; otherwise it ends as an
+``unserved_task`` or a ``deadlock``.
+
 The injector is handed to ``run_mission(faults=...)`` and also runs as an
 engine observer next to the watch; it applies each fault once, so whichever
 comes first acts.  While the mission runner ignores ``faults``, a fault acts
@@ -88,6 +94,7 @@ class RunResult:
     missing_m2: float = 0.0
     tasks: int = 0
     tasks_not_served: int = 0
+    early_ends: int = 0                # tasks the operator declared done before the true chain held T_k
     injected: List[Dict[str, Any]] = field(default_factory=list)
 
 
@@ -137,7 +144,9 @@ class SoakWatch:
         self.operator_known = -1
         self.shrank: List[Tuple[float, int, int]] = []    # (time, before, after) known cells
         self._recorder: Any = None
+        self._monitor: Any = None
         self._seen_events = 0
+        self.early_ends: List[Tuple[float, int]] = []   # (time, task id) declared done before Def. 2 held
         # robot -> [(time, packed free mask)] of its map at its meetings (pruned, see _snapshot)
         self.snapshots: Dict[str, List[Tuple[float, np.ndarray]]] = {}
 
@@ -177,10 +186,17 @@ class SoakWatch:
             if not found:
                 return
             self._recorder = found[0]
+            from .task_monitor import TaskMonitor
+            self._monitor = next((o for o in engine.observers if isinstance(o, TaskMonitor)), None)
         events = self._recorder.trace.events
         for ev in events[self._seen_events:]:
             if ev.kind in ("meeting", "spontaneous_meeting") and ev.agent in engine.agents:
                 self._snapshot(ev.agent, now, engine.agents[ev.agent].known_map())
+            elif ev.kind == "task_done" and ev.agent == OPERATOR and self._monitor is not None:
+                tid = dict(ev.data).get("task_id")
+                truth = self._monitor.tasks.get(tid)
+                if truth is not None and truth.completed_s is None:
+                    self.early_ends.append((now, tid))
         self._seen_events = len(events)
 
     def _snapshot(self, name: str, now: float, grid: np.ndarray) -> None:
@@ -289,6 +305,10 @@ def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
         out.failures.append("lost_map_data")
         out.details["lost_map_data"] = "; ".join(lost)
     out.tasks = len(m["tasks"])
+    out.early_ends = len(watch.early_ends)
+    if watch.early_ends:
+        out.details["early_ends"] = "operator declared done before the true chain held T_k: " + ", ".join(
+            f"task {tid} at t={t:.1f} s" for t, tid in watch.early_ends)
     # A task is servable while its robot lives: one left with the default
     # reason, or given up because its robot was presumed lost although it
     # is alive, is a failure; the task of a robot that died is not.
@@ -432,7 +452,8 @@ def report_markdown(report: SoakReport) -> str:
              f"{len(report.runs)} runs of `{s['method']}` ({s['robots']} robots, time limit "
              f"{s['time_limit_s']:g} s, faults: {s['faults']}) on {len(s['worlds'])} world(s) with "
              f"{len(s['seeds'])} seed(s); {report.failed_runs} run(s) failed; "
-             f"{report.wall_s:.0f} s wall with {s['workers']} worker(s).", "",
+             f"{report.wall_s:.0f} s wall with {s['workers']} worker(s); "
+             f"{sum(r.early_ends for r in report.runs)} task(s) declared done before the true chain held T_k.", "",
              "| failure | runs |", "|---|---|"]
     lines += [f"| {kind} | {n} |" for kind, n in report.counts.items()]
     lines += ["", "| world | seed | failures | completed | sim (s) | operator cov. | longest stall (s) | "
