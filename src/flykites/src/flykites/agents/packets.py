@@ -116,10 +116,10 @@ class ChainPing:
     operator: the operator counts T_k only while pings arrive (Def. 2).
 
     ``linked_since_s`` [s] is the latest start of an unbroken run of link
-    among the chain's links the ping has crossed, each seen by its lower
-    member (not in the paper): lost packets leave holes in the heartbeat
-    that a flickering link also leaves, and only the robots see which it
-    was.  ``-inf`` when the sender does not say."""
+    among the chain's links the ping has crossed, each as the member it
+    reached over that link saw it (not in the paper): lost packets leave
+    holes in the heartbeat that a flickering link also leaves, and only
+    the robots see which it was.  ``-inf`` when nobody said."""
 
     task_id: int
     origin_s: float
