@@ -158,7 +158,8 @@ class TaskDesk(LostRobotWatch, RingTransitions):
         radio.  A relay repeats the newest ping it holds in a step that
         brought none (RelayRole._repeat_ping); such a repeat is no news.
         A hole that only a flickering link made is not tolerated: each
-        member says since when its up-link stood (``ChainPing``), and T_k
+        member the ping reaches, and we for the top link, say since when the
+        link it came over stood (``ChainPing.linked_since_s``), and T_k
         counts from the latest such start (a soak run counted T_k through a
         one-step flicker, declared the task done 14.5 s before the true chain
         had stood for T_k, and the task was never served)."""
@@ -179,13 +180,13 @@ class TaskDesk(LostRobotWatch, RingTransitions):
             if origin_s is not None:
                 rec.last_origin = origin_s
             return
+        hole = origin_s is not None and origin_s - rec.last_origin > 1.5 * self.op.config.dt_s
         if rec.ping_since is None:
             rec.ping_since = now
             rec.status = "active"
             rec.op_from = None        # the chain reached the operator: its place is known
             self.op.log.add(now, "task_chain_up", task_id=task_id)
-        elif origin_s is not None and origin_s - rec.last_origin > 1.5 * self.op.config.dt_s and \
-                rec.link_margin > TIGHT_LINK_MARGIN:
+        elif hole and rec.link_margin > TIGHT_LINK_MARGIN:
             rec.ping_gaps += 1
             rec.ping_since = now
             self._ask_tighten(rec)
@@ -195,7 +196,7 @@ class TaskDesk(LostRobotWatch, RingTransitions):
             rec.ping_gaps += 1
             self.op.log.add(now, "task_chain_break", task_id=task_id, linked_since_s=linked_since_s)
             self._ask_tighten(rec)
-        elif origin_s is not None and origin_s - rec.last_origin > 1.5 * self.op.config.dt_s:
+        elif hole:
             rec.ping_gaps += 1
         rec.last_ping = now
         if origin_s is not None:

@@ -152,7 +152,7 @@ class SoakWatch:
 
     def __call__(self, engine: Any) -> None:
         now = engine.time_s
-        self._meetings(engine, now)
+        self._read_events(engine, now)
         if now + 1e-9 < self.next_check_s:
             return
         self.next_check_s = now + CHECK_S
@@ -179,7 +179,9 @@ class SoakWatch:
         if stall >= self.deadlock_s and self.deadlock_at_s is None:
             self.deadlock_at_s = self.mark_s
 
-    def _meetings(self, engine: Any, now: float) -> None:
+    def _read_events(self, engine: Any, now: float) -> None:
+        """The agents' new trace events: snapshot maps at meetings (lost map
+        data) and note tasks the operator ends before Def. 2 held (early ends)."""
         if self._recorder is None:
             from .recorder import Recorder
             found = [o for o in engine.observers if isinstance(o, Recorder)]
