@@ -43,7 +43,8 @@ def add_run_parser(sub) -> None:
     p.add_argument("--resolution", type=_positive_float, default=None, help="image maps: metres per pixel")
     p.add_argument("--faults", default=None, help="YAML fault schedule")
     p.add_argument("--bag", default=None, help="also write a ROS 1 bag of the mission")
-    p.add_argument("--out", default=None, help="output folder (metrics.json, map.png, coverage.png, report)")
+    p.add_argument("--out", default=None, help="output folder (metrics.json, events.jsonl, trajectories.npz, "
+                                                "map.png, coverage.png, report)")
     p.add_argument("--animate", action="store_true", help="also write DIR/mission.gif (needs --out)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
@@ -86,7 +87,8 @@ def cmd_run(args) -> int:
     print(summary_text(m))
     if args.out:
         write_run_outputs(args.out, result, bag=args.bag)
-        print(f"wrote {args.out}/metrics.json, map.png, coverage.png, tasks.png, report.html")
+        print(f"wrote {args.out}/metrics.json, events.jsonl, trajectories.npz, map.png, coverage.png, tasks.png, "
+              f"report.html")
         if getattr(args, "animate", False):
             from .eval.animate import animate
             animate(result, os.path.join(args.out, "mission.gif"))
@@ -119,6 +121,7 @@ def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
     """Write into a temporary folder first, then move into place, so a failed
     run never leaves a half-written output folder."""
     from .eval.plots import coverage_series, plot_coverage, plot_map
+    from .sim.trace_files import write_trace_files
     parent = os.path.dirname(os.path.abspath(out)) or "."
     os.makedirs(parent, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix=".flykites-", dir=parent)
@@ -126,6 +129,7 @@ def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
         with open(os.path.join(tmp, "metrics.json"), "w", encoding="utf-8") as handle:
             json.dump(result.metrics, handle, indent=2, sort_keys=False)
             handle.write("\n")
+        write_trace_files(tmp, result.trace)
         plot_map(os.path.join(tmp, "map.png"), result)
         plot_coverage(os.path.join(tmp, "coverage.png"),
                       {result.metrics["method"]: coverage_series(result.trace)},

@@ -1,4 +1,4 @@
-"""Evaluation commands of ``flykites``: ``compare``, ``report``, ``paired`` and ``bench``.
+"""Evaluation commands of ``flykites``: ``compare``, ``report``, ``paired``, ``diverge`` and ``bench``.
 
 Each command returns an exit code; bad input raises
 :class:`flykites.errors.InputError`, which the main command prints as one line
@@ -98,6 +98,17 @@ def cmd_paired(args) -> int:
     return 0
 
 
+def cmd_diverge(args) -> int:
+    from .diverge import diverge
+    text = diverge(args.base, args.other)
+    print(text)
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .bench import bench
     report = bench(args.out, update_benchmarks=args.update_benchmarks, quick=args.quick,
@@ -109,7 +120,7 @@ def cmd_bench(args) -> int:
 
 
 def add_commands(subparsers) -> None:
-    """Register ``compare``, ``report``, ``paired`` and ``bench`` on the main command's subparsers."""
+    """Register ``compare``, ``report``, ``paired``, ``diverge`` and ``bench`` on the main command's subparsers."""
     p = subparsers.add_parser("compare", help="run methods x worlds x seeds in parallel; Table I, plots, report")
     p.add_argument("--worlds", nargs="+", required=True, metavar="W", help="world files")
     p.add_argument("--methods", required=True, metavar="M1,M2", help="comma-separated method names")
@@ -134,6 +145,13 @@ def add_commands(subparsers) -> None:
     p.add_argument("other", metavar="OTHER", help="compare folder of the variant")
     p.add_argument("--out", default=None, metavar="FILE", help="also write the markdown here")
     p.set_defaults(func=cmd_paired)
+
+    p = subparsers.add_parser("diverge", help="where OTHER's runs part from BASE's of the same seed, and the "
+                                              "tasks open then (two run or two compare folders)")
+    p.add_argument("base", metavar="BASE", help="run folder or compare folder of the reference variant")
+    p.add_argument("other", metavar="OTHER", help="run folder or compare folder of the variant")
+    p.add_argument("--out", default=None, metavar="FILE", help="also write the markdown here")
+    p.set_defaults(func=cmd_diverge)
 
     p = subparsers.add_parser("bench", help="timing of full missions and a scaling sweep")
     p.add_argument("--out", required=True, metavar="DIR")

@@ -6,6 +6,8 @@ their inputs, and writes into ``out``::
 
     runs/<world>/<method>/<seed>/metrics.json   the run's metrics (sim/metrics.py)
     runs/<world>/<method>/<seed>/coverage.json  coverage series and task latencies
+    runs/<world>/<method>/<seed>/events.jsonl   its agent events, and trajectories.npz its true
+                                                positions (sim/trace_files.py; read by flykites diverge)
     runs/<world>/<method>/<seed>/key.txt        the cache key of the inputs
     runs/<world>/<method>/<seed>/error.txt      traceback of a failed run
     compare.json                                 what was compared (for ``flykites report``)
@@ -225,6 +227,7 @@ def run_one(job: Dict[str, Any]) -> Dict[str, Any]:
     try:
         from ..config import load_config
         from ..sim.mission import run_mission
+        from ..sim.trace_files import write_trace_files
         from ..world.model import load_world
         from ..world.tasks import load_tasks, random_tasks
         config = load_config(job["config_path"])
@@ -241,6 +244,7 @@ def run_one(job: Dict[str, Any]) -> Dict[str, Any]:
         metrics = dict(result.metrics)
         _write_json(os.path.join(run_dir, "metrics.json"), metrics)
         _write_json(os.path.join(run_dir, "coverage.json"), coverage_summary(result))
+        write_trace_files(run_dir, result.trace)     # for flykites diverge
         # The key goes last: a folder without key.txt is never taken as cached.
         with open(os.path.join(run_dir, "key.txt"), "w", encoding="utf-8") as handle:
             handle.write(job["key"] + "\n")
