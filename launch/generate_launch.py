@@ -43,7 +43,7 @@ def mission(world: str, n: int, description: str) -> str:
         ("config", "$(dirname)/../config/flykites.yaml", "parameter file"),
         ("image_resolution", "0.1", "m/pixel of a .png world"),
         ("out", "", "metrics.json written by the monitor ('' = none)"),
-        ("events_out", "", "JSON list of all agent events written by the monitor ('' = none)"),
+        ("events_out", "", "agent events written by the monitor, one JSON object per line as events.jsonl ('' = none)"),
         ("lockstep", "true", "the clock waits for every agent's step (rate = upper bound)"),
         ("shutdown_on_done", "false", "end the launch once the operator holds the map"),
         ("time_limit_s", "6000", "safety stop [sim s]"),

@@ -11,7 +11,7 @@
   <arg name="config" default="$(dirname)/../config/flykites.yaml" doc="parameter file"/>
   <arg name="image_resolution" default="0.1" doc="m/pixel of a .png world"/>
   <arg name="out" default="" doc="metrics.json written by the monitor ('' = none)"/>
-  <arg name="events_out" default="" doc="JSON list of all agent events written by the monitor ('' = none)"/>
+  <arg name="events_out" default="" doc="agent events written by the monitor, one JSON object per line as events.jsonl ('' = none)"/>
   <arg name="lockstep" default="true" doc="the clock waits for every agent's step (rate = upper bound)"/>
   <arg name="shutdown_on_done" default="false" doc="end the launch once the operator holds the map"/>
   <arg name="time_limit_s" default="6000" doc="safety stop [sim s]"/>

@@ -223,6 +223,29 @@ def test_monitor_times_coverage_and_counts_events(tmp_path):
     assert json.loads(out.read_text())["operator_map_time_s"] == 30.0
 
 
+def test_the_monitor_writes_its_events_in_the_embedded_runs_format(tmp_path):
+    """``~events_out`` gets the events.jsonl lines of an embedded run, so
+    flykites diverge can read a ROS run beside one."""
+    import threading
+    from types import SimpleNamespace
+
+    from flykites.ros.monitor_node import MonitorNode
+    from flykites.sim.trace_files import read_events
+    mon = MissionMonitor(corridor(), (2.05, 1.55), 0.15, coverage_goal=0.99)
+    mon.event(event(1.0, "robot_1", "meeting", partner="robot_2", point=(2.5, 1.5)))
+    mon.event(event(2.5, "operator", "task_chain_break", task_id=1, linked_since_s=-math.inf))
+    path = tmp_path / "events.jsonl"
+    node = SimpleNamespace(out="", written=False, lock=threading.Lock(), core=mon,
+                           rospy=SimpleNamespace(get_param=lambda name, default: str(path)
+                                                 if name == "~events_out" else default))
+    MonitorNode.write(node)
+    back = read_events(str(path))
+    assert [(e["time_s"], e["agent"], e["kind"]) for e in back] == [(1.0, "robot_1", "meeting"),
+                                                                    (2.5, "operator", "task_chain_break")]
+    assert back[0]["data"] == {"partner": "robot_2", "point": [2.5, 1.5]}
+    assert back[1]["data"]["linked_since_s"] == -math.inf
+
+
 def test_monitor_checks_tasks_from_true_poses_and_waits_for_them():
     from flykites.comm import LineOfSightModel
     from flykites.world.tasks import TaskSpec

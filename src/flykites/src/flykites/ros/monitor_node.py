@@ -38,6 +38,7 @@ from flykites.grid import Grid
 from flykites.mapping import coverage, known_free_area_m2, reachable_mask
 from flykites.sim.metrics import task_entries, task_summary
 from flykites.sim.task_monitor import TaskMonitor
+from flykites.sim.trace_files import write_events
 
 Point = Tuple[float, float]
 
@@ -333,11 +334,10 @@ class MonitorNode:
             self.written = True
         events_out = self.rospy.get_param("~events_out", "")
         if events_out:
+            # The embedded runs' events.jsonl format, so flykites diverge reads both.
             with self.lock:
-                rows = [{"time_s": e.time_s, "agent": e.agent, "kind": e.kind, "data": dict(e.data)}
-                        for e in self.core.events]
-            with open(events_out, "w") as fh:
-                json.dump(rows, fh, default=str)
+                events = list(self.core.events)
+            write_events(events_out, events)
 
     def _on_timer(self, _event) -> None:
         from .convert import make_header
