@@ -87,26 +87,24 @@ def cmd_report(args) -> int:
     return 0
 
 
+def _print_and_write(text: str, out: Optional[str]) -> int:
+    """Print a markdown report and, with ``--out FILE``, also write it there."""
+    print(text)
+    if out:
+        with open(out, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        print(f"wrote {out}")
+    return 0
+
+
 def cmd_paired(args) -> int:
     from .paired import paired_folders
-    text = paired_folders(args.base, args.other)
-    print(text)
-    if args.out:
-        with open(args.out, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        print(f"wrote {args.out}")
-    return 0
+    return _print_and_write(paired_folders(args.base, args.other), args.out)
 
 
 def cmd_diverge(args) -> int:
     from .diverge import diverge
-    text = diverge(args.base, args.other)
-    print(text)
-    if args.out:
-        with open(args.out, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        print(f"wrote {args.out}")
-    return 0
+    return _print_and_write(diverge(args.base, args.other), args.out)
 
 
 def cmd_bench(args) -> int:
