@@ -14,6 +14,7 @@ from flykites.errors import InputError
 from flykites.eval.compare import (COLUMNS, RunOutcome, cell_stats, compare, csv_header, format_cell,
                                    markdown_table, run_key, table_rows, world_dependencies)
 from flykites.eval.report import report_from_dir
+from flykites.sim.trace_files import read_events, read_trajectories
 
 ROBOTS = 2
 LIMIT_S = 120.0
@@ -64,6 +65,10 @@ def test_compare_tables_failures_and_cache(tmp_path):
         cov = json.loads((good / "coverage.json").read_text())
         assert len(cov["t"]) == len(cov["operator"]) > 0 and [t["id"] for t in cov["tasks"]] == [1, 2]
         assert len((good / "key.txt").read_text().strip()) == 64
+        # The mission's trace, for flykites diverge.
+        names, times, _ = read_trajectories(str(good / "trajectories.npz"))
+        events = read_events(str(good / "events.jsonl"))
+        assert len(times) > 0 and events and {e["agent"] for e in events} <= set(names)
 
     # table.md: one table for the world, a row per method in the given order, Table I columns.
     md_all = (out / "table.md").read_text()
