@@ -19,6 +19,7 @@ def test_run_writes_metrics_and_pictures(rooms_png, tmp_path, capsys):
                 "returns", "planner_calls", "planner_ms_p50", "planner_ms_p95", "sim_s", "wall_s", "rtf"):
         assert key in metrics
     assert (out / "map.png").stat().st_size > 1000 and (out / "coverage.png").exists()
+    assert (out / "events.jsonl").exists() and (out / "trajectories.npz").stat().st_size > 100
     assert "explor" in capsys.readouterr().out
 
 
