@@ -38,6 +38,16 @@ def test_short_soak_writes_reports(rooms_file, tmp_path):
     assert data["counts"] == {k: sum(1 for r in report.runs if k in r.failures) for k in FAILURE_KINDS}
     text = (out / "soak.md").read_text()
     assert "| deadlock |" in text and text.count("| rooms.png |") == 2
+    # A failed run keeps its trace (here: 250 s leave tasks unserved), a passing one does not.
+    for r in report.runs:
+        folder = out / "traces" / f"rooms-{r.seed}"
+        assert (r.trace is not None) == bool(r.failures or r.early_ends) == folder.is_dir()
+        if r.trace:
+            assert r.trace == str(folder) and f"`{folder}`" in text
+            assert json.loads((folder / "metrics.json").read_text())["seed"] == r.seed
+            assert json.loads((folder / "faults.json").read_text()) == r.injected
+            assert (folder / "events.jsonl").stat().st_size > 0 and (folder / "trajectories.npz").exists()
+    assert any(r.trace for r in report.runs)
     # every run was also appended as it finished (kept if the soak is stopped midway)
     lines = [json.loads(line) for line in (out / "soak.partial.jsonl").read_text().splitlines()]
     assert sorted((r["seed"], r["failures"]) for r in lines) == sorted((r.seed, r.failures) for r in report.runs)
@@ -127,6 +137,7 @@ def test_soak_command(rooms_file, tmp_path, capsys):
     assert code == (1 if report["runs_failed"] else 0)
     captured = capsys.readouterr()
     assert "soak: 1 runs" in captured.out
+    assert ("kept the traces of 1 run(s)" in captured.out) == bool(report["runs_failed"])
     assert "soak [" in captured.err and "1/1 runs" in captured.err     # the progress bar
     bad = parser.parse_args(["soak", "--seeds", "1", "--worlds", str(tmp_path / "none.world"), "--out",
                              str(tmp_path / "x")])

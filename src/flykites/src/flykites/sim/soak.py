@@ -76,6 +76,7 @@ class RunSpec:
     lost_tolerance_m2: float = 1.0
     random_tasks: int = 3              # tasks placed when the world has no task file
     config_path: Optional[str] = None  # YAML parameter file (None: the defaults)
+    trace_dir: Optional[str] = None    # where a failed run (or one with early ends) keeps its trace
 
 
 @dataclass
@@ -96,6 +97,7 @@ class RunResult:
     tasks_not_served: int = 0
     early_ends: int = 0                # tasks the operator declared done before the true chain held T_k
     injected: List[Dict[str, Any]] = field(default_factory=list)
+    trace: Optional[str] = None        # folder of the kept trace (failed runs and early ends; see keep_trace)
 
 
 @dataclass
@@ -273,12 +275,32 @@ def run_one(spec: RunSpec) -> RunResult:
                              on_step=combine_observers(injector, watch))
         out.injected = injector.event_dicts()
         judge(out, result, watch)
+        if spec.trace_dir and (out.failures or out.early_ends):
+            out.trace = keep_trace(spec, result, out)
     except Exception as exc:  # the soak's job is to catch any failure
         out.failures.append("raised")
         out.details["raised"] = f"{type(exc).__name__}: {exc}"
         out.details["traceback"] = "".join(traceback.format_exc().splitlines(True)[-6:])
     out.wall_s = round(time.perf_counter() - wall0, 2)
     return out
+
+
+def keep_trace(spec: RunSpec, result: Any, out: RunResult) -> str:
+    """Write a run's trace where a researcher looks first when it failed:
+    ``<trace_dir>/<world>-<seed>/`` with ``metrics.json``, ``faults.json``
+    (the faults as injected), ``events.jsonl`` and ``trajectories.npz``
+    (:mod:`flykites.sim.trace_files`; ``flykites diverge`` compares two such
+    folders, e.g. the same run before and after a fix).  Returns the folder."""
+    from .trace_files import write_trace_files
+    stem = os.path.splitext(os.path.basename(spec.world))[0]
+    folder = os.path.join(spec.trace_dir, f"{stem}-{spec.seed}")
+    os.makedirs(folder, exist_ok=True)
+    for name, data in (("metrics.json", result.metrics), ("faults.json", out.injected)):
+        with open(os.path.join(folder, name), "w", encoding="utf-8") as handle:
+            json.dump(data, handle, indent=1, default=str)
+            handle.write("\n")
+    write_trace_files(folder, result.trace)
+    return folder
 
 
 def judge(out: RunResult, result: Any, watch: SoakWatch) -> None:
@@ -345,7 +367,9 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
         seeds: a count N (seeds 0..N-1) or the seeds themselves.
         worlds: world files (.world, .yaml, .png, .pgm; images at 0.1 m/pixel).
         faults: "random" (seeded per run) or a fault file used by every run.
-        out: folder for ``soak.json`` and ``soak.md`` (created; files replaced).
+        out: folder for ``soak.json`` and ``soak.md`` (created; files replaced),
+            and ``traces/<world>-<seed>/`` for each failed run or run with an
+            early end (:func:`keep_trace`).
         workers: worker processes; 0 runs everything in this process.
         time_limit_s: mission time limit of each run (s).
         config_path: YAML parameter file for every run (None: the defaults).
@@ -366,9 +390,10 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
         load_faults(faults)
     if config_path is not None:
         load_config(config_path)
+    trace_dir = os.path.join(out, "traces") if out else None
     specs = [RunSpec(world=w, seed=s, faults=faults, robots=robots, time_limit_s=time_limit_s,
                      deadlock_s=deadlock_s, grace_s=grace_s, random_tasks=random_tasks,
-                     config_path=config_path)
+                     config_path=config_path, trace_dir=trace_dir)
              for w in worlds for s in seed_list]
     wall0 = time.perf_counter()
     partial = None
@@ -473,8 +498,14 @@ def report_markdown(report: SoakReport) -> str:
     if details:
         lines += ["", "## Details", ""]
         lines += [f"- {os.path.basename(r.world)} seed {r.seed}, {k}: {v}" for r, k, v in details]
+    kept = [r for r in report.runs if r.trace]
+    if kept:
+        lines += ["", "## Traces kept", "",
+                  "Failed runs and runs with early ends keep their trace (metrics, faults, events, "
+                  "trajectories) for `flykites diverge` and for reading:", ""]
+        lines += [f"- {os.path.basename(r.world)} seed {r.seed}: `{r.trace}`" for r in kept]
     return "\n".join(lines) + "\n"
 
 
 __all__ = ["FAILURE_KINDS", "RunSpec", "RunResult", "SoakReport", "SoakWatch", "soak", "run_one",
-           "judge", "schedule_for", "write_report", "report_markdown"]
+           "judge", "keep_trace", "schedule_for", "write_report", "report_markdown"]

@@ -46,6 +46,9 @@ def cmd_soak(args: argparse.Namespace) -> int:
     counts = ", ".join(f"{kind} {n}" for kind, n in report.counts.items())
     print(f"soak: {len(report.runs)} runs, {report.failed_runs} failed ({counts}) in {report.wall_s:.0f} s")
     print(f"wrote {args.out}/soak.json, soak.md")
+    kept = sum(1 for r in report.runs if r.trace)
+    if kept:
+        print(f"kept the traces of {kept} run(s) (failed or with early ends) in {args.out}/traces/")
     return 1 if report.failed_runs else 0
 
 
