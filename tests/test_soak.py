@@ -40,7 +40,7 @@ def test_short_soak_writes_reports(rooms_file, tmp_path):
     assert "| deadlock |" in text and text.count("| rooms.png |") == 2
     # A failed run keeps its trace (here: 250 s leave tasks unserved), a passing one does not.
     for r in report.runs:
-        folder = out / "traces" / f"rooms-{r.seed}"
+        folder = out / "traces" / f"rooms.png-{r.seed}"
         assert (r.trace is not None) == bool(r.failures or r.early_ends) == folder.is_dir()
         if r.trace:
             assert r.trace == str(folder) and f"`{folder}`" in text

@@ -276,7 +276,10 @@ def run_one(spec: RunSpec) -> RunResult:
         out.injected = injector.event_dicts()
         judge(out, result, watch)
         if spec.trace_dir and (out.failures or out.early_ends):
-            out.trace = keep_trace(spec, result, out)
+            try:
+                out.trace = keep_trace(spec, result, out)
+            except OSError as exc:      # the run's verdict stands; only its trace is missing
+                out.details["trace"] = f"not kept: {exc}"
     except Exception as exc:  # the soak's job is to catch any failure
         out.failures.append("raised")
         out.details["raised"] = f"{type(exc).__name__}: {exc}"
@@ -287,13 +290,12 @@ def run_one(spec: RunSpec) -> RunResult:
 
 def keep_trace(spec: RunSpec, result: Any, out: RunResult) -> str:
     """Write a run's trace where a researcher looks first when it failed:
-    ``<trace_dir>/<world>-<seed>/`` with ``metrics.json``, ``faults.json``
+    ``<trace_dir>/<world file name>-<seed>/`` with ``metrics.json``, ``faults.json``
     (the faults as injected), ``events.jsonl`` and ``trajectories.npz``
     (:mod:`flykites.sim.trace_files`; ``flykites diverge`` compares two such
     folders, e.g. the same run before and after a fix).  Returns the folder."""
     from .trace_files import write_trace_files
-    stem = os.path.splitext(os.path.basename(spec.world))[0]
-    folder = os.path.join(spec.trace_dir, f"{stem}-{spec.seed}")
+    folder = os.path.join(spec.trace_dir, f"{os.path.basename(spec.world)}-{spec.seed}")
     os.makedirs(folder, exist_ok=True)
     for name, data in (("metrics.json", result.metrics), ("faults.json", out.injected)):
         with open(os.path.join(folder, name), "w", encoding="utf-8") as handle:
@@ -368,7 +370,7 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
         worlds: world files (.world, .yaml, .png, .pgm; images at 0.1 m/pixel).
         faults: "random" (seeded per run) or a fault file used by every run.
         out: folder for ``soak.json`` and ``soak.md`` (created; files replaced),
-            and ``traces/<world>-<seed>/`` for each failed run or run with an
+            and ``traces/<world file name>-<seed>/`` for each failed run or run with an
             early end (:func:`keep_trace`).
         workers: worker processes; 0 runs everything in this process.
         time_limit_s: mission time limit of each run (s).
