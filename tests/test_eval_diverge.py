@@ -114,6 +114,7 @@ def test_the_parting_is_described_by_what_came_first():
     assert "one mission" in describe_parting(Parting(None))
     moved = Parting(5.0, event_s=9.0, base_event=rec(9.0), other_event=rec(9.5), moved_s=5.0, moved=("robot_2",))
     assert describe_parting(moved) == "robot_2 moved differently at 5.0 s"
+    assert "sample times differ" in describe_parting(Parting(4.0, moved_s=4.0))
     logged = Parting(9.0, event_s=9.0, base_event=rec(9.0), other_event=None)
     assert describe_parting(logged) == "robot_1 meeting at 9.0 s / (log ends)"
 

@@ -197,6 +197,8 @@ def describe_parting(p: Parting) -> str:
     if p.time_s is None:
         return "one mission throughout (no event or position differs)"
     if p.moved_s is not None and (p.event_s is None or p.moved_s < p.event_s):
+        if not p.moved:
+            return f"the trajectories' sample times differ from {p.moved_s:.1f} s"
         return f"{', '.join(p.moved)} moved differently at {p.moved_s:.1f} s"
     return f"{_fmt_event(p.base_event)} / {_fmt_event(p.other_event)}"
 
