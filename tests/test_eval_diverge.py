@@ -12,8 +12,8 @@ from flykites.agents.interface import event
 from flykites.cli import main
 from flykites.config import Config
 from flykites.errors import InputError
-from flykites.eval.diverge import (Parting, describe_parting, diverge, first_event_difference, first_moved,
-                                   parting_of, task_effects)
+from flykites.eval.diverge import (Parting, _phase_summary, describe_parting, diverge, first_event_difference,
+                                   first_moved, pair_row, parting_of, task_effects)
 from flykites.sim.mission import run_mission
 from flykites.sim.trace_files import (EVENTS_FILE, TRAJECTORIES_FILE, event_record, read_events,
                                       read_trajectories, write_events, write_trace_files, write_trajectories)
@@ -62,6 +62,14 @@ def test_trajectories_round_trip_to_the_millimetre(tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"not a zip file")
     with pytest.raises(InputError, match="not a trajectory file"):
         read_trajectories(str(tmp_path / "bad.npz"))
+    # A truncated archive, an empty file and a single array under the name.
+    (tmp_path / "cut.npz").write_bytes(open(path, "rb").read()[:200])
+    (tmp_path / "empty.npz").write_bytes(b"")
+    np.save(str(tmp_path / "one.npy"), np.zeros(3))
+    shutil.copy(str(tmp_path / "one.npy"), str(tmp_path / "one.npz"))
+    for name in ("cut.npz", "empty.npz", "one.npz"):
+        with pytest.raises(InputError, match="not a trajectory file"):
+            read_trajectories(str(tmp_path / name))
     with pytest.raises(InputError, match="no trajectory file"):
         read_trajectories(str(tmp_path / "absent.npz"))
 
@@ -110,6 +118,21 @@ def test_tasks_are_split_by_the_base_runs_times_at_the_parting():
     assert {e.phase for e in task_effects(base, other, None)} == {"before"}
 
 
+def test_tasks_one_run_never_completed_read_as_infinite_not_nan():
+    base = {"tasks": [{"id": 1, "discovered_s": 200.0, "completed_s": None},
+                      {"id": 2, "discovered_s": 210.0, "completed_s": 300.0}],
+            "finish_time_s": None}
+    other = {"tasks": [{"id": 1, "discovered_s": 200.0, "completed_s": 250.0},
+                       {"id": 2, "discovered_s": 210.0, "completed_s": None}],
+             "finish_time_s": None}
+    effects = task_effects(base, other, 100.0)
+    assert [e.change_s for e in effects] == [-math.inf, math.inf]
+    row = pair_row(0, Parting(100.0), effects, base, other)
+    assert row[5] == "±∞" and row[6] == "0.0"          # later tasks: one each way; neither run finished
+    text = _phase_summary(effects, "later")
+    assert "nan" not in text and "median ±∞" in text and "(-∞..+∞)" in text and "1-1" in text
+
+
 def test_the_parting_is_described_by_what_came_first():
     assert "one mission" in describe_parting(Parting(None))
     moved = Parting(5.0, event_s=9.0, base_event=rec(9.0), other_event=rec(9.5), moved_s=5.0, moved=("robot_2",))
@@ -137,6 +160,16 @@ def three_runs(rooms_world_module, tmp_path_factory):
     _run_folder(root / "again", rooms_world_module, Config())
     _run_folder(root / "slow_t2", rooms_world_module, Config(operator_interaction_s=25.0))
     return root, base
+
+
+def test_runs_with_other_agents_are_named_by_their_folders(three_runs, tmp_path):
+    root, _ = three_runs
+    shutil.copytree(root / "again", tmp_path / "renamed")
+    names, times, pos = read_trajectories(str(root / "again" / TRAJECTORIES_FILE))
+    write_trajectories(str(tmp_path / "renamed" / TRAJECTORIES_FILE), ["x"] + names[1:], times, pos / 1000.0)
+    with pytest.raises(InputError) as err:
+        parting_of(str(root / "base"), str(tmp_path / "renamed"))
+    assert err.value.path == str(tmp_path / "renamed") and "not two runs of one mission" in str(err.value)
 
 
 def test_two_runs_of_one_seed_are_one_mission(three_runs):
@@ -171,6 +204,17 @@ def test_the_diverge_command_reads_run_folders_and_compare_folders(three_runs, t
     assert "### rooms / flykites" in text and "1 of 1 missions part" in text and "open tasks: 1" in text
     with pytest.raises(InputError, match="one of each"):
         diverge(str(tmp_path / "a"), str(root / "base"))
-    (tmp_path / "a" / "runs" / "rooms" / "flykites" / "1" / EVENTS_FILE).unlink()
+    shutil.copytree(tmp_path / "a", tmp_path / "a_no_log")
+    (tmp_path / "a_no_log" / "runs" / "rooms" / "flykites" / "1" / EVENTS_FILE).unlink()
     with pytest.raises(InputError, match="no events.jsonl"):
-        diverge(str(tmp_path / "a"), str(tmp_path / "b"))
+        diverge(str(tmp_path / "a_no_log"), str(tmp_path / "b"))
+    # A seed that failed on one side is named, not dropped silently.
+    failed = tmp_path / "b" / "runs" / "rooms" / "flykites" / "2"
+    failed.mkdir()
+    (failed / "error.txt").write_text("Traceback ...\nRuntimeError: boom\n")
+    shutil.copytree(root / "again", tmp_path / "a" / "runs" / "rooms" / "flykites" / "2")
+    text = diverge(str(tmp_path / "a"), str(tmp_path / "b"))
+    assert "1 of 1 missions part" in text and "left out, a failed run: seed 2 (OTHER)" in text
+    shutil.rmtree(tmp_path / "b" / "runs" / "rooms" / "flykites" / "1")
+    text = diverge(str(tmp_path / "a"), str(tmp_path / "b"))
+    assert "every seed both folders hold failed in one of them: seed 2 (OTHER)" in text

@@ -111,7 +111,7 @@ def first_moved(base: Tuple[List[str], np.ndarray, np.ndarray],
     names_a, times_a, pos_a = base
     names_b, times_b, pos_b = other
     if names_a != names_b:
-        raise InputError("<trajectories>", f"the runs have other agents ({names_a} and {names_b})")
+        raise InputError("<trajectories>", f"other agents ({names_b}, against {names_a})")
     n = min(len(times_a), len(times_b))
     same_t = np.asarray(times_a[:n]) == np.asarray(times_b[:n])
     diff = np.abs(pos_a[:n].astype(np.int64) - pos_b[:n].astype(np.int64)).max(axis=2) > POSITION_TOLERANCE_MM
@@ -147,7 +147,12 @@ def parting_of(base_dir: str, other_dir: str) -> Parting:
     moved_s, moved = None, ()
     paths = [os.path.join(f, TRAJECTORIES_FILE) for f in (base_dir, other_dir)]
     if all(os.path.isfile(p) for p in paths):
-        moved_s, moved = first_moved(read_trajectories(paths[0]), read_trajectories(paths[1]))
+        try:
+            moved_s, moved = first_moved(read_trajectories(paths[0]), read_trajectories(paths[1]))
+        except InputError as exc:
+            if exc.path != "<trajectories>":
+                raise
+            raise InputError(other_dir, f"{exc.message} than {base_dir}: not two runs of one mission") from None
     times = [t for t in (event_s, moved_s) if t is not None]
     return Parting(min(times) if times else None, event_s, index, a, b, moved_s, moved)
 
@@ -179,8 +184,12 @@ def task_effects(base_metrics: Dict[str, Any], other_metrics: Dict[str, Any],
 
 
 def _fmt_s(value: Optional[float]) -> str:
+    """Signed seconds; ∞ for a task one run never completed, ±∞ where a
+    sum or median meets both signs of it."""
     if value is None:
         return "—"
+    if math.isnan(value):
+        return "±∞"
     if math.isinf(value):
         return "+∞" if value > 0 else "-∞"
     return f"{value:+.1f}" if value else "0.0"
@@ -214,9 +223,9 @@ def _phase_summary(effects: Sequence[TaskEffect], phase: str) -> str:
         return f"{phase} tasks: none"
     better = sum(1 for c in changes if c < 0)
     worse = sum(1 for c in changes if c > 0)
-    finite = [c for c in changes if not math.isinf(c)]
-    median = float(np.median(changes))
-    spread = f" ({min(changes):+.1f}..{max(changes):+.1f})" if finite else ""
+    with np.errstate(invalid="ignore"):
+        median = float(np.median(changes))       # nan between a -inf and a +inf change: "±∞"
+    spread = f" ({_fmt_s(min(changes))}..{_fmt_s(max(changes))})" if min(changes) != max(changes) else ""
     return (f"{phase} tasks: {len(changes)}, latency change per task median {_fmt_s(median)} s{spread}, "
             f"better - worse {better}-{worse}, p={sign_test_p(better, worse):.3g}")
 
@@ -260,11 +269,19 @@ def diverge_runs(base_dir: str, other_dir: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _seeds_failed(skipped: Sequence[Tuple[int, str]]) -> str:
+    """"seed 3 (OTHER), seed 5 (BASE)": which side's run failed for each seed left out."""
+    return ", ".join(f"seed {seed} ({side})" for seed, side in skipped)
+
+
 def diverge_folders(base: str, other: str) -> str:
     """Markdown report over every world x method x seed two compare folders share."""
     runs_a, worlds, methods = load_runs(base)
     runs_b, _, _ = load_runs(other)
     by_b = {(r.world, r.method, r.seed): r for r in runs_b if r.metrics is not None}
+    failed = {(side, r.world, r.method, r.seed) for side, runs in (("BASE", runs_a), ("OTHER", runs_b))
+              for r in runs if r.metrics is None}
+    shared = {(r.world, r.method, r.seed) for r in runs_a} & {(r.world, r.method, r.seed) for r in runs_b}
     lines = [f"Where {other} parts from {base}, seed by seed. Tasks by their phase at the parting "
              f"(base run's times): open = discovered by then and not yet completed; later = discovered after. "
              f"Latency changes: other - base [s].", ""]
@@ -274,7 +291,13 @@ def diverge_folders(base: str, other: str) -> str:
             pairs = [(r, by_b[(world, method, r.seed)]) for r in runs_a
                      if r.world == world and r.method == method and r.metrics is not None
                      and (world, method, r.seed) in by_b]
+            skipped = sorted((seed, side) for side, w, m, seed in failed
+                             if w == world and m == method and (w, m, seed) in shared)
             if not pairs:
+                if skipped:
+                    found = True
+                    lines.append(f"### {world} / {method}\n\n- every seed both folders hold failed in one of "
+                                 f"them: {_seeds_failed(skipped)}.\n")
                 continue
             found = True
             rows, effects_all, parted = [], [], []
@@ -291,6 +314,8 @@ def diverge_folders(base: str, other: str) -> str:
             lines.append(f"- {len(parted)} of {len(pairs)} missions part{med}.")
             lines.append(f"- {_phase_summary(effects_all, 'open')}.")
             lines.append(f"- {_phase_summary(effects_all, 'later')}.")
+            if skipped:
+                lines.append(f"- left out, a failed run: {_seeds_failed(skipped)}.")
             lines.append("")
     if not found:
         raise InputError(other, f"no world x method x seed in common with {base}")

@@ -278,7 +278,7 @@ def run_one(spec: RunSpec) -> RunResult:
         if spec.trace_dir and (out.failures or out.early_ends):
             try:
                 out.trace = keep_trace(spec, result, out)
-            except OSError as exc:      # the run's verdict stands; only its trace is missing
+            except (OSError, TypeError, ValueError) as exc:   # the verdict stands; only the trace is missing
                 out.details["trace"] = f"not kept: {exc}"
     except Exception as exc:  # the soak's job is to catch any failure
         out.failures.append("raised")

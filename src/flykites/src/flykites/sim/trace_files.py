@@ -17,6 +17,7 @@
 
 import json
 import os
+import zipfile
 from typing import Any, Dict, Iterable, List, Tuple
 
 import numpy as np
@@ -51,7 +52,7 @@ def write_events(path: str, events: Iterable[AgentEvent]) -> None:
     """Write ``events`` to ``path`` as JSON lines (see the module docstring)."""
     with open(path, "w", encoding="utf-8") as handle:
         for ev in events:
-            handle.write(json.dumps(event_record(ev), sort_keys=True))
+            handle.write(json.dumps(event_record(ev), sort_keys=True, default=str))   # never lose a run to a type
             handle.write("\n")
 
 
@@ -101,14 +102,20 @@ def read_trajectories(path: str) -> Tuple[List[str], np.ndarray, np.ndarray]:
     if not os.path.isfile(path):
         raise InputError(path, "no trajectory file (written by flykites run --out and by compare runs)")
     try:
-        with np.load(path, allow_pickle=False) as data:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise InputError(path, f"not a trajectory file ({exc or type(exc).__name__})") from None
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise InputError(path, "not a trajectory file (a single array, expected an .npz archive of three)")
+    try:
+        with data:
             names = [str(n) for n in data["names"]]
             times = np.asarray(data["times_s"], dtype=float)
             pos = np.asarray(data["positions_mm"])
     except KeyError as exc:
         raise InputError(path, f"expected the arrays names, times_s and positions_mm; {exc} is missing") from None
-    except (OSError, ValueError) as exc:
-        raise InputError(path, f"not a trajectory file ({exc})") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise InputError(path, f"not a trajectory file ({exc or type(exc).__name__})") from None
     if pos.shape != (len(times), len(names), 2):
         raise InputError(path, f"positions_mm has shape {pos.shape}, expected ({len(times)}, {len(names)}, 2)")
     return names, times, pos
