@@ -15,7 +15,7 @@ from flykites.errors import InputError
 from flykites.eval.diverge import (Parting, _phase_summary, describe_parting, diverge, first_event_difference,
                                    first_moved, pair_row, parting_of, task_effects)
 from flykites.sim.mission import run_mission
-from flykites.sim.trace_files import (EVENTS_FILE, TRAJECTORIES_FILE, event_record, read_events,
+from flykites.sim.trace_files import (EVENTS_FILE, TRAJECTORIES_FILE, event_line, read_events,
                                       read_trajectories, write_events, write_trace_files, write_trajectories)
 from flykites.world.tasks import TaskSpec
 
@@ -31,7 +31,7 @@ def test_events_round_trip_with_points_infinities_and_numpy_values(tmp_path):
     path = str(tmp_path / EVENTS_FILE)
     write_events(path, evs)
     back = read_events(path)
-    assert back == [json.loads(json.dumps(event_record(e))) for e in evs]
+    assert back == [json.loads(event_line(e)) for e in evs]
     assert back[0]["data"]["point"] == [2.55, 2.55] and back[0]["data"]["next_time_s"] == 61.5
     assert back[1]["data"]["linked_since_s"] == -math.inf
     assert back[2]["data"]["feasible"] is True

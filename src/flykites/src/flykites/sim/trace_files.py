@@ -29,30 +29,28 @@ EVENTS_FILE = "events.jsonl"
 TRAJECTORIES_FILE = "trajectories.npz"
 
 
-def _plain(value: Any) -> Any:
-    """JSON-ready copy of an event value (tuples become lists, numpy scalars numbers)."""
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+def _json_default(value: Any) -> Any:
+    """What ``json`` cannot write itself: numpy scalars and arrays as numbers
+    and lists; anything else as its text, so no run is lost to a type.
+    (Tuples, dicts and non-finite floats json writes as they are.)"""
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):
-        return [_plain(v) for v in value.tolist()]
-    return value
+        return value.tolist()
+    return str(value)
 
 
-def event_record(ev: AgentEvent) -> Dict[str, Any]:
-    """One event as the plain dict written on its line."""
-    return {"time_s": float(ev.time_s), "agent": ev.agent, "kind": ev.kind,
-            "data": {k: _plain(v) for k, v in ev.data}}
+def event_line(ev: AgentEvent) -> str:
+    """One event as the JSON text of its line (no newline)."""
+    return json.dumps({"time_s": float(ev.time_s), "agent": ev.agent, "kind": ev.kind, "data": dict(ev.data)},
+                      sort_keys=True, default=_json_default)
 
 
 def write_events(path: str, events: Iterable[AgentEvent]) -> None:
     """Write ``events`` to ``path`` as JSON lines (see the module docstring)."""
     with open(path, "w", encoding="utf-8") as handle:
         for ev in events:
-            handle.write(json.dumps(event_record(ev), sort_keys=True, default=str))   # never lose a run to a type
+            handle.write(event_line(ev))
             handle.write("\n")
 
 
