@@ -22,7 +22,6 @@ Usage:
 
 import argparse
 import glob
-import json
 import os
 import statistics
 from collections import Counter
@@ -31,6 +30,7 @@ from typing import Dict, List, Tuple
 
 from flykites.agents import robot as robot_module
 from flykites.sim.mission import run_mission
+from flykites.sim.trace_files import read_events
 from flykites.world.model import load_world
 from flykites.world.tasks import load_tasks
 
@@ -102,9 +102,7 @@ def cmd_misses(args) -> None:
         counts: Counter = Counter()
         for path in sorted(glob.glob(os.path.join(folder, "runs", "*", "flykites", "*", "events.jsonl"))):
             world = os.path.relpath(path, os.path.join(folder, "runs")).split(os.sep)[0]
-            with open(path, "r", encoding="utf-8") as handle:
-                events = [json.loads(line) for line in handle if line.strip()]
-            ours, both = partner_misses(events)
+            ours, both = partner_misses(read_events(path))
             counts[world, "missed"] += ours
             counts[world, "partner late"] += both
         for world in sorted({w for w, _ in counts}):
