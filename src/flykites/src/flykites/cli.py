@@ -6,7 +6,6 @@ on stderr and exits with status 2, never a traceback.
 """
 
 import argparse
-import json
 import os
 import shutil
 import sys
@@ -16,15 +15,9 @@ from typing import List, Optional
 from .argtypes import positive_float as _positive_float
 from .argtypes import positive_int as _positive_int
 from .errors import InputError
+from .world.tasks import tasks_file_beside
 
 
-
-
-def default_tasks_for(world_path: str) -> Optional[str]:
-    """``worlds/X.tasks.yaml`` beside ``worlds/X.world`` if it exists."""
-    stem, _ = os.path.splitext(world_path)
-    candidate = stem + ".tasks.yaml"
-    return candidate if os.path.exists(candidate) else None
 
 
 def add_run_parser(sub) -> None:
@@ -59,7 +52,7 @@ def load_inputs(args):
     world = load_world(args.world, resolution=config.resolution_m, image_resolution=args.resolution)
     tasks_path = args.tasks
     if tasks_path is None:
-        tasks_path = default_tasks_for(args.world)
+        tasks_path = tasks_file_beside(args.world)
     tasks = []
     if tasks_path and tasks_path.lower() != "none":
         tasks = load_tasks(tasks_path, world)
@@ -121,14 +114,13 @@ def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
     """Write into a temporary folder first, then move into place, so a failed
     run never leaves a half-written output folder."""
     from .eval.plots import coverage_series, plot_coverage, plot_map
+    from .outputs import write_json
     from .sim.trace_files import write_trace_files
     parent = os.path.dirname(os.path.abspath(out)) or "."
     os.makedirs(parent, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix=".flykites-", dir=parent)
     try:
-        with open(os.path.join(tmp, "metrics.json"), "w", encoding="utf-8") as handle:
-            json.dump(result.metrics, handle, indent=2, sort_keys=False)
-            handle.write("\n")
+        write_json(os.path.join(tmp, "metrics.json"), result.metrics)
         write_trace_files(tmp, result.trace)
         plot_map(os.path.join(tmp, "map.png"), result)
         plot_coverage(os.path.join(tmp, "coverage.png"),

@@ -38,6 +38,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..outputs import plain
 from .scene import MarkerSpec, positions_at, scene_from_trace, scene_markers
 
 MAP_FRAME = "map"
@@ -61,30 +62,10 @@ def _typestore():
     return store
 
 
-def _jsonable(value: Any) -> Any:
-    """Event data (tuples, numpy scalars/arrays) as JSON values."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer, int)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    if value is None or isinstance(value, str):
-        return value
-    return str(value)
-
-
 def event_json(ev) -> str:
     """One AgentEvent as the JSON text of a /flykites/events message."""
     return json.dumps({"time_s": float(ev.time_s), "agent": ev.agent, "kind": ev.kind,
-                       "data": _jsonable(dict(ev.data))}, sort_keys=True)
+                       "data": plain(dict(ev.data))}, sort_keys=True)
 
 
 def tick_times(end_s: float, rate_hz: float) -> np.ndarray:
@@ -268,7 +249,7 @@ def write_bag(path: str, result, rate_hz: float = 2.0, marker_rate_hz: float = 0
     op_map = operator.known_map() if operator is not None else None
     if op_map is not None:
         add(end_s, "/operator/flykites/map", mk.grid(end_s, op_map, truth.resolution, truth.origin))
-    add(end_s, "/flykites/metrics", mk.string(json.dumps(_jsonable(result.metrics), sort_keys=True)))
+    add(end_s, "/flykites/metrics", mk.string(json.dumps(plain(result.metrics), sort_keys=True)))
 
     types = {"/clock": "rosgraph_msgs/msg/Clock", "/tf": "tf2_msgs/msg/TFMessage",
              "/world/map": "nav_msgs/msg/OccupancyGrid", "/operator/flykites/map": "nav_msgs/msg/OccupancyGrid",

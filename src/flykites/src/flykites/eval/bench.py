@@ -18,7 +18,6 @@ own peak memory.  Runs shorter than ``SHORT_RUN_S`` of wall time are repeated
 ``repeats`` times and their figures are medians.
 """
 
-import json
 import os
 import platform
 import re
@@ -32,6 +31,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..errors import InputError
+from ..outputs import write_json, write_text
 
 BEGIN = "<!-- bench:begin -->"
 END = "<!-- bench:end -->"
@@ -191,14 +191,14 @@ def bench(out: str, update_benchmarks: Optional[str] = None, quick: bool = False
         horizon = 60.0
         repeats = 1
     else:
-        from ..cli import default_tasks_for
+        from ..world.tasks import tasks_file_beside
         mission_specs = []
         for rel in ("worlds/cave.world", "worlds/emporium.world"):
             path = repo_path(rel)
             if path is None:
                 skipped.append(f"{rel}: not found")
                 continue
-            mission_specs.append({"world_path": path, "tasks_path": default_tasks_for(path),
+            mission_specs.append({"world_path": path, "tasks_path": tasks_file_beside(path),
                                   "method": "flykites", "robots": 8, "seed": 0, "time_limit_s": None})
         cave = repo_path("worlds/cave.world")
         small = {"name": "cave", "world_path": cave} if cave else None
@@ -216,8 +216,8 @@ def bench(out: str, update_benchmarks: Optional[str] = None, quick: bool = False
         for n in counts:
             spec = dict(base, method="flykites", robots=n, seed=0, time_limit_s=horizon)
             if base.get("world_path"):
-                from ..cli import default_tasks_for
-                spec["tasks_path"] = default_tasks_for(base["world_path"])
+                from ..world.tasks import tasks_file_beside
+                spec["tasks_path"] = tasks_file_beside(base["world_path"])
             if not spec.get("tasks_path"):
                 spec["random_tasks"] = 5 if not quick else 1
             try:
@@ -255,9 +255,7 @@ def bench(out: str, update_benchmarks: Optional[str] = None, quick: bool = False
         "bench_wall_s": round(time.perf_counter() - t0, 1),
         "peak_rss_children_mb": round(_peak_rss_mb(children=True), 1),
     }
-    with open(os.path.join(out, "bench.json"), "w", encoding="utf-8") as handle:
-        json.dump(report, handle, indent=2)
-        handle.write("\n")
+    write_json(os.path.join(out, "bench.json"), report)
     if update_benchmarks:
         update_markdown(update_benchmarks, markdown_block(report))
     return report
@@ -327,7 +325,4 @@ def update_markdown(path: str, block: str) -> None:
         text = pattern.sub(lambda _: new, text, count=1)
     else:
         text = text.rstrip("\n") + ("\n\n" if text.strip() else "") + new + "\n"
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as handle:
-        handle.write(text)
-    os.replace(tmp, path)
+    write_text(path, text)

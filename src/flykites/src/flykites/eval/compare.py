@@ -45,6 +45,7 @@ import numpy as np
 
 from ..progress import ProgressBar
 from ..errors import InputError
+from ..outputs import write_json
 
 # (metrics key, table header, csv stem, decimals); order of Table I then the map times.
 COLUMNS: Tuple[Tuple[str, str, str, int], ...] = (
@@ -242,8 +243,8 @@ def run_one(job: Dict[str, Any]) -> Dict[str, Any]:
                              config=config, tasks=tasks, time_limit_s=job["time_limit_s"],
                              progress=False)
         metrics = dict(result.metrics)
-        _write_json(os.path.join(run_dir, "metrics.json"), metrics)
-        _write_json(os.path.join(run_dir, "coverage.json"), coverage_summary(result))
+        write_json(os.path.join(run_dir, "metrics.json"), metrics)
+        write_json(os.path.join(run_dir, "coverage.json"), coverage_summary(result))
         write_trace_files(run_dir, result.trace)     # for flykites diverge
         # The key goes last: a folder without key.txt is never taken as cached.
         with open(os.path.join(run_dir, "key.txt"), "w", encoding="utf-8") as handle:
@@ -290,14 +291,6 @@ def task_latency(task: Dict[str, Any]) -> Optional[float]:
     return round(float(done) - float(seen), 3)
 
 
-def _write_json(path: str, data: Any) -> None:
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as handle:
-        json.dump(data, handle, indent=2, allow_nan=True)
-        handle.write("\n")
-    os.replace(tmp, path)
-
-
 def _write_csv(path: str, rows: Sequence[Sequence[str]]) -> None:
     with open(path, "w", encoding="utf-8", newline="") as handle:
         csv.writer(handle).writerows(rows)
@@ -335,7 +328,7 @@ def compare(worlds: List[str], methods: List[str], seeds: Union[int, List[int]],
         InputError: a missing world, task or config file, a bad count, or two
             worlds with the same file stem.
     """
-    from ..cli import default_tasks_for
+    from ..world.tasks import tasks_file_beside
     from ..config import config_to_dict, load_config
     if not worlds:
         raise InputError("<cli>", "expected at least one world", field="--worlds")
@@ -364,7 +357,7 @@ def compare(worlds: List[str], methods: List[str], seeds: Union[int, List[int]],
     jobs: List[Tuple[RunOutcome, Dict[str, Any]]] = []
     runs: List[RunOutcome] = []
     for label, path in labels.items():
-        tasks_path = default_tasks_for(path)
+        tasks_path = tasks_file_beside(path)
         for method in method_list:
             for seed in seed_list:
                 run_dir = os.path.join(out, "runs", label, _method_label(method), str(seed))
@@ -400,7 +393,7 @@ def compare(worlds: List[str], methods: List[str], seeds: Union[int, List[int]],
     manifest = {"worlds": list(labels), "world_paths": dict(labels), "methods": method_list,
                 "seeds": seed_list, "robots": robots, "random_tasks": random_tasks,
                 "time_limit_s": time_limit_s, "config_path": config_path}
-    _write_json(os.path.join(out, "compare.json"), manifest)
+    write_json(os.path.join(out, "compare.json"), manifest)
     result = CompareResult(out=out, runs=runs,
                            executed=sum(1 for _, job in jobs),
                            cached=sum(1 for r in runs if r.status == "cached"),

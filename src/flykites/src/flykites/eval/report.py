@@ -13,6 +13,7 @@ import os
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from ..errors import InputError
+from ..outputs import write_json, write_text
 
 # Key figures first (label, metrics key, unit); the rest of metrics.json follows.
 KEY_FIGURES: Tuple[Tuple[str, str, str], ...] = (
@@ -100,14 +101,6 @@ def page(title: str, body: Sequence[str]) -> str:
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{_esc(title)}</title><style>{_CSS}</style></head><body>\n"
             f"<h1>{_esc(title)}</h1>\n" + "\n".join(body) + "\n</body></html>\n")
-
-
-def _write(path: str, text: str) -> str:
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as handle:
-        handle.write(text)
-    os.replace(tmp, path)
-    return path
 
 
 # ----------------------------------------------------------------------------- one run
@@ -202,9 +195,7 @@ def write_run_report(out_dir: str, result) -> str:
     os.makedirs(out_dir, exist_ok=True)
     metrics_path = os.path.join(out_dir, "metrics.json")
     if not os.path.exists(metrics_path):
-        with open(metrics_path, "w", encoding="utf-8") as handle:
-            json.dump(result.metrics, handle, indent=2)
-            handle.write("\n")
+        write_json(metrics_path, result.metrics)
     images = {name: os.path.join(out_dir, name) for name, _ in RUN_IMAGES}
     if not os.path.exists(images["map.png"]):
         plot_map(images["map.png"], result)
@@ -212,7 +203,7 @@ def write_run_report(out_dir: str, result) -> str:
         plot_coverage(images["coverage.png"], {result.metrics["method"]: coverage_series(result.trace)},
                       title=f"{result.world.name}: coverage")
     plot_task_stages(images["tasks.png"], result)
-    return _write(os.path.join(out_dir, "report.html"), run_html(result.metrics, images))
+    return write_text(os.path.join(out_dir, "report.html"), run_html(result.metrics, images))
 
 
 # ----------------------------------------------------------------------------- compare
@@ -265,7 +256,7 @@ def write_compare_report(out_dir: str, tables: Dict[str, Tuple[List[str], List[L
                                 for f in failures]))
     for note in notes:
         body.append(f'<p class="note">{_esc(note)}</p>')
-    return _write(os.path.join(out_dir, "report.html"), page("FlyKites: comparison of methods", body))
+    return write_text(os.path.join(out_dir, "report.html"), page("FlyKites: comparison of methods", body))
 
 
 # ----------------------------------------------------------------------------- from a folder
@@ -300,7 +291,7 @@ def report_from_dir(directory: str) -> str:
     images = {name: os.path.join(directory, name) for name, _ in RUN_IMAGES}
     notes: List[str] = ["rebuilt from metrics.json"]
     _redraw_from_files(directory, metrics, images, notes)
-    return _write(os.path.join(directory, "report.html"), run_html(metrics, images, notes))
+    return write_text(os.path.join(directory, "report.html"), run_html(metrics, images, notes))
 
 
 def _redraw_from_files(directory: str, metrics: Dict[str, Any], images: Dict[str, str],

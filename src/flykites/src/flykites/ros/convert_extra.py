@@ -27,6 +27,7 @@ from rospy.numpy_msg import numpy_msg
 import flykites_msgs.msg as fm
 
 from flykites.agents.interface import AgentEvent, TaskDetection
+from flykites.outputs import plain
 from flykites.ros.convert import MAP_FRAME, make_header, point_from_msg, point_to_msg
 
 Point = Tuple[float, float]
@@ -36,27 +37,9 @@ NumpyOccupancyGrid = numpy_msg(OccupancyGrid)
 
 # --------------------------------------------------------------------------- events
 
-def _plain(value: Any) -> Any:
-    """A JSON-ready copy of ``value`` (tuples -> lists, numpy scalars/arrays -> Python)."""
-    if isinstance(value, (str, bool)) or value is None:
-        return value
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return str(value)
-
-
 def event_to_msg(ev: AgentEvent) -> fm.AgentEvent:
     """interface.AgentEvent -> flykites_msgs/AgentEvent (``data`` a JSON object, keys sorted)."""
-    data = {k: _plain(v) for k, v in ev.data}
+    data = {k: plain(v) for k, v in ev.data}
     return fm.AgentEvent(header=make_header(ev.time_s), time_s=float(ev.time_s), agent=ev.agent,
                          kind=ev.kind, data=json.dumps(data, sort_keys=True))
 
@@ -179,8 +162,8 @@ def _encode(value: Any) -> Any:
     if isinstance(value, dict):
         return {"__d__": [[_encode(k), _encode(v)] for k, v in value.items()]}
     if isinstance(value, (float, np.floating)) and not math.isfinite(value):
-        return {"__f__": repr(float(value))}      # +-inf and nan are not JSON; _plain would make them None
-    return _plain(value)
+        return {"__f__": repr(float(value))}      # +-inf and nan are not JSON; plain() would make them None
+    return plain(value)
 
 
 def _decode(value: Any) -> Any:

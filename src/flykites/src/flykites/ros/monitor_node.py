@@ -24,7 +24,6 @@ Publishes ``/flykites/monitor/status`` (flykites_msgs/MissionStatus) every
 second of mission time.
 """
 
-import json
 import os
 import threading
 import time
@@ -36,6 +35,7 @@ from flykites.agents.interface import OPERATOR, AgentEvent
 from flykites.agents.lost_robots import is_provisional
 from flykites.grid import Grid
 from flykites.mapping import coverage, known_free_area_m2, reachable_mask
+from flykites.outputs import write_json
 from flykites.sim.metrics import task_entries, task_summary
 from flykites.sim.task_monitor import TaskMonitor
 from flykites.sim.trace_files import write_events
@@ -210,12 +210,8 @@ class MissionMonitor:
 
 def write_metrics(path: str, metrics: Dict[str, Any]) -> None:
     """Write ``metrics`` as JSON atomically (a reader never sees half a file)."""
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(metrics, fh, indent=2, sort_keys=True)
-    os.replace(tmp, path)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    write_json(path, metrics, sort_keys=True)
 
 
 class MonitorNode:

@@ -40,7 +40,6 @@ right after the motion of its step instead of before it, a shift of one step
 import json
 import math
 import os
-import tempfile
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -53,6 +52,7 @@ import numpy as np
 from ..agents.interface import OPERATOR
 from ..agents.lost_robots import is_provisional
 from ..errors import InputError
+from ..outputs import write_json, write_text
 from .task_monitor import DEAD_TASK_ROBOT
 
 FAILURE_KINDS = ("deadlock", "raised", "lost_map_data", "unserved_task")
@@ -234,10 +234,10 @@ class SoakWatch:
 # ----------------------------------------------------------------------------- one run
 
 def _tasks_for(world_path: str, world: Any, count: int, seed: int) -> List[Any]:
-    from ..world.tasks import load_tasks, random_tasks
-    stem = os.path.splitext(world_path)[0]
-    if os.path.exists(stem + ".tasks.yaml"):
-        return load_tasks(stem + ".tasks.yaml", world)
+    from ..world.tasks import load_tasks, random_tasks, tasks_file_beside
+    beside = tasks_file_beside(world_path)
+    if beside is not None:
+        return load_tasks(beside, world)
     for k in range(count, 0, -1):
         try:
             return random_tasks(world, k, seed=seed)
@@ -298,9 +298,7 @@ def keep_trace(spec: RunSpec, result: Any, out: RunResult) -> str:
     folder = os.path.join(spec.trace_dir, f"{os.path.basename(spec.world)}-{spec.seed}")
     os.makedirs(folder, exist_ok=True)
     for name, data in (("metrics.json", result.metrics), ("faults.json", out.injected)):
-        with open(os.path.join(folder, name), "w", encoding="utf-8") as handle:
-            json.dump(data, handle, indent=1, default=str)
-            handle.write("\n")
+        write_json(os.path.join(folder, name), data)
     write_trace_files(folder, result.trace)
     return folder
 
@@ -458,20 +456,8 @@ def _run_all(specs: List[RunSpec], workers: int, progress: bool = False,
 def write_report(out: str, report: SoakReport) -> None:
     """Write ``out/soak.json`` and ``out/soak.md``, each replaced atomically."""
     os.makedirs(out, exist_ok=True)
-    _replace(os.path.join(out, "soak.json"), json.dumps(report.to_dict(), indent=2) + "\n")
-    _replace(os.path.join(out, "soak.md"), report_markdown(report))
-
-
-def _replace(path: str, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".soak-", dir=os.path.dirname(path))
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    write_json(os.path.join(out, "soak.json"), report.to_dict())
+    write_text(os.path.join(out, "soak.md"), report_markdown(report))
 
 
 def report_markdown(report: SoakReport) -> str:

@@ -24,26 +24,16 @@ import numpy as np
 
 from ..agents.interface import AgentEvent
 from ..errors import InputError
+from ..outputs import json_default
 
 EVENTS_FILE = "events.jsonl"
 TRAJECTORIES_FILE = "trajectories.npz"
 
 
-def _json_default(value: Any) -> Any:
-    """What ``json`` cannot write itself: numpy scalars and arrays as numbers
-    and lists; anything else as its text, so no run is lost to a type.
-    (Tuples, dicts and non-finite floats json writes as they are.)"""
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
-
-
 def event_line(ev: AgentEvent) -> str:
     """One event as the JSON text of its line (no newline)."""
     return json.dumps({"time_s": float(ev.time_s), "agent": ev.agent, "kind": ev.kind, "data": dict(ev.data)},
-                      sort_keys=True, default=_json_default)
+                      sort_keys=True, default=json_default)
 
 
 def write_events(path: str, events: Iterable[AgentEvent]) -> None:

@@ -14,6 +14,7 @@ is more urgent), ``duration_s`` > 0 (T_k, how long the chain must hold).
 """
 
 import math
+import os
 from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
@@ -36,6 +37,13 @@ class TaskSpec:
     location: Tuple[float, float]
     priority: float
     duration_s: float
+
+
+def tasks_file_beside(world_path: str) -> Optional[str]:
+    """The task file found by default for a world: ``X.tasks.yaml`` beside
+    ``X.world`` (or ``X.yaml``, ``X.png``), or None when there is none."""
+    candidate = os.path.splitext(world_path)[0] + ".tasks.yaml"
+    return candidate if os.path.exists(candidate) else None
 
 
 def load_tasks(path: str, world: Optional[World] = None) -> List[TaskSpec]:
@@ -179,4 +187,4 @@ def random_tasks(world: World, k: int, seed: int, min_separation_m: float = 8.0,
     return out
 
 
-__all__ = ["TaskSpec", "load_tasks", "save_tasks", "random_tasks", "TASK_CLEARANCE_M"]
+__all__ = ["TaskSpec", "load_tasks", "tasks_file_beside", "save_tasks", "random_tasks", "TASK_CLEARANCE_M"]
