@@ -103,6 +103,9 @@ CASES: Dict[str, Case] = {
     "tasks_outside_map": Case(
         {"rooms.png": ROOMS, "t.yaml": b"tasks:\n  - {id: 1, location: [170, 3], priority: 1, duration_s: 30}\n"},
         W + ["--tasks", "{d}/t.yaml"], "t.yaml:2: location"),
+    "tasks_misspelt_field": Case(
+        {"rooms.png": ROOMS, "t.yaml": b"tasks:\n  - {id: 1, locaton: [17, 3], priority: 1, duration_s: 30}\n"},
+        W + ["--tasks", "{d}/t.yaml"], "t.yaml:2: locaton: unknown task field; did you mean 'location'?"),
     "tasks_empty_file": Case({"rooms.png": ROOMS, "t.yaml": b""}, W + ["--tasks", "{d}/t.yaml"], "t.yaml"),
     "random_tasks_too_many": Case({"rooms.png": ROOMS}, W + ["--random-tasks", "200"], "rooms.png"),
     # --- config files --------------------------------------------------------------
@@ -112,6 +115,9 @@ CASES: Dict[str, Case] = {
                               W + ["--config", "{d}/c.yaml"], "c.yaml:2: sensor_range_m"),
     "config_unknown_key": Case({"rooms.png": ROOMS, "c.yaml": b"dt_s: 0.5\nwarp_speed: 9\n"},
                                W + ["--config", "{d}/c.yaml"], "c.yaml:2: warp_speed"),
+    "config_misspelt_key": Case({"rooms.png": ROOMS, "c.yaml": b"robot_sped_mps: 0.5\n"},
+                                W + ["--config", "{d}/c.yaml"],
+                                "c.yaml:1: robot_sped_mps: unknown parameter; did you mean 'robot_speed_mps'?"),
     "config_wrong_type": Case({"rooms.png": ROOMS, "c.yaml": b"dt_s: fast\n"},
                               W + ["--config", "{d}/c.yaml"], "c.yaml:1: dt_s"),
     "config_png": Case({"rooms.png": ROOMS, "c.yaml": ROOMS}, W + ["--config", "{d}/c.yaml"], "c.yaml"),
@@ -120,6 +126,11 @@ CASES: Dict[str, Case] = {
     # --- fault files ---------------------------------------------------------------
     "faults_unknown_type": Case({"rooms.png": ROOMS, "f.yaml": b"faults:\n  - {type: meteor, time_s: 3}\n"},
                                 W + ["--faults", "{d}/f.yaml"], "f.yaml:2: type"),
+    "faults_misspelt_type": Case({"rooms.png": ROOMS, "f.yaml": b"faults:\n  - {type: robot_deth, robot: 1, time_s: 3}\n"},
+                                 W + ["--faults", "{d}/f.yaml"], "f.yaml:2: type: unknown fault type 'robot_deth'; did you mean 'robot_death'?"),
+    "faults_misspelt_field": Case(
+        {"rooms.png": ROOMS, "f.yaml": b"faults:\n  - {type: stuck, robot: 2, time_s: 4, duraton_s: 5}\n"},
+        W + ["--faults", "{d}/f.yaml"], "f.yaml:2: duraton_s: unknown field for stuck; did you mean 'duration_s'?"),
     "faults_missing_field": Case({"rooms.png": ROOMS, "f.yaml": b"faults:\n  - type: robot_death\n    robot: 2\n"},
                                  W + ["--faults", "{d}/f.yaml"], "f.yaml:2: time_s"),
     "faults_p_out_of_range": Case({"rooms.png": ROOMS, "f.yaml": b"faults:\n  - {type: message_loss, p: 1.5}\n"},

@@ -55,3 +55,14 @@ def test_the_speed_spread_may_be_off_and_its_example_file_turns_it_on():
     assert Config().speed_spread == 0.0
     on = load_config(str(REPO / "config" / "speed_spread.yaml"))
     assert on.speed_spread == 0.02 and on.replace(speed_spread=0.0) == Config()
+
+
+def test_an_unknown_parameter_gets_a_suggestion_only_when_one_is_close(tmp_path):
+    from flykites.errors import did_you_mean
+    assert did_you_mean("meeting_wait", ["meeting_wait_s", "dt_s"]) == "; did you mean 'meeting_wait_s'?"
+    assert did_you_mean("warp_speed", ["meeting_wait_s", "dt_s"]) == ""
+    path = tmp_path / "c.yaml"
+    path.write_text("warp_speed: 9\n")
+    with pytest.raises(InputError) as info:
+        load_config(str(path))
+    assert "did you mean" not in str(info.value) and "expected one of:" in str(info.value)

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any, Dict, Optional
 
-from .errors import InputError
+from .errors import InputError, did_you_mean
 from .yamlio import line_of, load_yaml
 
 
@@ -145,7 +145,8 @@ def load_config(path: Optional[str] = None, **overrides: Any) -> Config:
         known = {f.name: f for f in fields(Config)}
         for key, value in data.items():
             if key not in known:
-                raise InputError(path, f"unknown parameter (expected one of: {', '.join(sorted(known))})",
+                raise InputError(path, f"unknown parameter{did_you_mean(key, known)} "
+                                       f"(expected one of: {', '.join(sorted(known))})",
                                  line=line_of(lines, (key,)), field=str(key))
             values[key] = _coerce(path, lines, key, value, known[key].type)
     values.update(overrides)

@@ -4,7 +4,8 @@ The command line turns an :class:`InputError` into one line on stderr and exit
 status 2, never a traceback.
 """
 
-from typing import Optional
+import difflib
+from typing import Iterable, Optional
 
 
 class InputError(Exception):
@@ -32,3 +33,11 @@ class InputError(Exception):
         if self.field:
             where += f": {self.field}"
         return f"{where}: {self.message}"
+
+
+def did_you_mean(name: object, choices: Iterable[str]) -> str:
+    """``"; did you mean 'x'?"`` for the choice closest to a misspelt
+    ``name`` (difflib's ratio at least 0.6), or ``""`` when none is close;
+    it goes after "unknown ..." in a message that then lists every choice."""
+    close = difflib.get_close_matches(str(name), list(choices), n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""

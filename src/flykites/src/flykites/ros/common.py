@@ -21,7 +21,7 @@ import numpy as np
 
 from flykites.agents.interface import MissionSetup, NavStatus, robot_name
 from flykites.config import Config, load_config
-from flykites.errors import InputError
+from flykites.errors import InputError, did_you_mean
 
 Point = Tuple[float, float]
 
@@ -51,7 +51,8 @@ def config_from_dict(values: Dict[str, Any], source: str = "/flykites") -> Confi
     out: Dict[str, Any] = {}
     for key, value in values.items():
         if key not in known:
-            raise InputError(source, "unknown parameter", field=str(key))
+            raise InputError(source, f"unknown parameter{did_you_mean(key, known)} "
+                                         f"(expected one of: {', '.join(sorted(known))})", field=str(key))
         kind = known[key].type if isinstance(known[key].type, str) else known[key].type.__name__
         out[key] = float(value) if kind == "float" and isinstance(value, int) else value
     return Config(**out).validate(source)

@@ -38,7 +38,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ..agents.interface import NavStatus, robot_name
-from ..errors import InputError
+from ..errors import InputError, did_you_mean
 from ..grid import FREE, OCCUPIED
 from ..yamlio import line_of, load_yaml
 
@@ -220,13 +220,15 @@ def _parse_fault(path: str, lines: Dict[Tuple[Any, ...], int], index: int, item:
     if "type" not in item:
         raise InputError(path, f"fault {index + 1}: missing field", line=line, field="type")
     if not isinstance(kind, str) or kind not in _FIELDS:
-        raise InputError(path, f"unknown fault type {kind!r} (expected one of: {', '.join(sorted(_FIELDS))})",
+        raise InputError(path, f"unknown fault type {kind!r}{did_you_mean(kind, _FIELDS)} "
+                               f"(expected one of: {', '.join(sorted(_FIELDS))})",
                          line=line_of(lines, at + ("type",)), field="type")
     required, optional = _FIELDS[kind]
     for key in item:
         if key != "type" and key not in required and key not in optional:
             allowed = ", ".join(["type"] + list(required) + list(optional))
-            raise InputError(path, f"unknown field for {kind} (expected {allowed})",
+            raise InputError(path, f"unknown field for {kind}"
+                                   f"{did_you_mean(key, ['type', *required, *optional])} (expected {allowed})",
                              line=line_of(lines, at + (key,)), field=str(key))
     for key in required:
         if key not in item:

@@ -20,7 +20,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, did_you_mean
 from ..yamlio import line_of, load_yaml
 from . import raster
 from .model import World
@@ -79,7 +79,8 @@ def load_tasks(path: str, world: Optional[World] = None) -> List[TaskSpec]:
                              line=line_of(lines, at), field="tasks")
         for key in item:
             if key not in TASK_FIELDS:
-                raise InputError(path, f"unknown task field (expected {', '.join(TASK_FIELDS)})",
+                raise InputError(path, f"unknown task field{did_you_mean(key, TASK_FIELDS)} "
+                                       f"(expected {', '.join(TASK_FIELDS)})",
                                  line=line_of(lines, at + (key,)), field=str(key))
         for key in TASK_FIELDS:
             if key not in item:
