@@ -23,14 +23,14 @@ from typing import Dict, List, Tuple
 
 from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
-from flykites.world.tasks import load_tasks
+from flykites.world.tasks import load_tasks_beside
 
 
 def anchor_lags(world_path: str, seed: int, last: bool = False) -> List[float]:
     """Lags [s] of every relay behind its down-neighbour, one mission
     (``last``: of every last relay behind the operator standing)."""
     world = load_world(world_path)
-    tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
+    tasks = load_tasks_beside(world_path, world)
     walking: List[Tuple[float, bool]] = []     # (time, walking) at every change
 
     def watch(engine) -> None:

@@ -43,7 +43,7 @@ from flykites.agents import robot as robot_module
 from flykites.eval.paired import sign_test_p
 from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
-from flykites.world.tasks import load_tasks
+from flykites.world.tasks import load_tasks_beside
 
 #: metric name -> its label in the table (lower is better for all of them)
 METRICS = {"finish_time_s": "finish [s]", "avg_task_latency_s": "avg. latency [s]",
@@ -100,7 +100,7 @@ def one_mission(job: Tuple[str, int, bool, str]) -> Tuple[str, int, bool, Dict[s
     """Run one FlyKites mission (world path, seed, with the variant?, variant name); return its figures."""
     world_path, seed, changed, variant = job
     world = load_world(world_path)
-    tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
+    tasks = load_tasks_beside(world_path, world)
     if changed and variant == "oracle":
         robot_module.FlyKitesRobot._knows_decision = _oracle_rule
     if changed and variant == "no-handover-map":

@@ -32,7 +32,7 @@ from flykites.agents import robot as robot_module
 from flykites.sim.mission import run_mission
 from flykites.sim.trace_files import read_events
 from flykites.world.model import load_world
-from flykites.world.tasks import load_tasks
+from flykites.world.tasks import load_tasks_beside
 
 # Modes in which a robot holds a role; only "transition" keeps handover meetings.
 ROLE_ENDS = ("at_anchor", "task_released", "role_superseded", "role_given_up")
@@ -57,7 +57,7 @@ def lateness_of(world_path: str, seed: int) -> Tuple[List[float], int]:
 
     cls._start_handshake, cls._missed = start, miss      # this worker process only
     world = load_world(world_path)
-    tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
+    tasks = load_tasks_beside(world_path, world)
     run_mission(world, method="flykites", robots=8, seed=seed, tasks=tasks, time_limit_s=6000.0)
     return starts, missed[0]
 

@@ -28,7 +28,7 @@ from flykites.agents import task_desk
 from flykites.config import Config
 from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
-from flykites.world.tasks import load_tasks
+from flykites.world.tasks import load_tasks_beside
 
 Row = Tuple[str, Optional[float], Optional[float]]   # (class, role delay s, anchor delay s)
 _desk_rule = task_desk.TaskDesk._candidates
@@ -55,7 +55,7 @@ def one_mission(args: Tuple[str, int]) -> List[Row]:
     task_desk.TaskDesk._candidates = recording
     try:
         world = load_world(world_path)
-        tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
+        tasks = load_tasks_beside(world_path, world)
         res = run_mission(world, method="flykites", robots=8, seed=seed, config=Config(), tasks=tasks,
                           time_limit_s=6000.0)
     finally:

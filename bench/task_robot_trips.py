@@ -22,7 +22,7 @@ from typing import List, Optional, Tuple
 
 from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
-from flykites.world.tasks import load_tasks
+from flykites.world.tasks import load_tasks_beside
 
 # (task id, confirmed [s], trips [(start, planned length) s], T3 [s])
 TaskRow = Tuple[int, float, List[Tuple[float, float]], float]
@@ -31,7 +31,7 @@ TaskRow = Tuple[int, float, List[Tuple[float, float]], float]
 def task_rows(world_path: str, seed: int) -> List[TaskRow]:
     """One mission's served tasks with the messenger trips of their robot before its role."""
     world = load_world(world_path)
-    tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
+    tasks = load_tasks_beside(world_path, world)
     res = run_mission(world, method="flykites", robots=8, seed=seed, tasks=tasks, time_limit_s=6000.0)
     events = res.trace.events
     rows: List[TaskRow] = []

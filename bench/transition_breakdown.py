@@ -28,7 +28,7 @@ from typing import Dict, List, Optional, Tuple
 from flykites.config import Config, load_config
 from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
-from flykites.world.tasks import load_tasks
+from flykites.world.tasks import load_tasks_beside
 
 
 def _times_after(events, agent: str, kind: str, task_id: int, t0: float) -> List[float]:
@@ -40,7 +40,7 @@ def breakdown(world_path: str, seeds: int, config: Optional[Config] = None,
               first: int = 0) -> Dict[str, List[float]]:
     """The seven lists of durations (s) over missions ``first``..``first + seeds - 1`` on ``world_path``."""
     world = load_world(world_path)
-    tasks = load_tasks(world_path.rsplit(".", 1)[0] + ".tasks.yaml", world)
+    tasks = load_tasks_beside(world_path, world)
     out: Dict[str, List[float]] = {"queue": [], "decision": [], "to_anchor": [], "chain_up": [],
                                    "slowest_decision": [], "slowest_handover": [], "slowest_drive": []}
     for seed in range(first, first + seeds):

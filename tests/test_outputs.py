@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from flykites.outputs import plain, write_json, write_text
-from flykites.world.tasks import tasks_file_beside
 
 
 def test_plain_makes_strict_json_of_numpy_values():
@@ -52,12 +51,3 @@ def test_written_files_get_the_usual_permissions(tmp_path):
     finally:
         os.umask(old)
     assert os.stat(path).st_mode & 0o777 == 0o644
-
-
-def test_the_task_file_beside_a_world(tmp_path):
-    world = tmp_path / "cave.world"
-    world.write_text("")
-    assert tasks_file_beside(str(world)) is None
-    (tmp_path / "cave.tasks.yaml").write_text("tasks: []\n")
-    assert tasks_file_beside(str(world)) == str(tmp_path / "cave.tasks.yaml")
-    assert tasks_file_beside(str(tmp_path / "cave.png")) == str(tmp_path / "cave.tasks.yaml")

@@ -12,7 +12,7 @@ from flykites.errors import InputError
 from flykites.grid import Grid
 from flykites.world.info import relays_needed, world_info
 from flykites.world.model import World
-from flykites.world.tasks import TaskSpec, load_tasks, random_tasks, save_tasks
+from flykites.world.tasks import TaskSpec, load_tasks, load_tasks_beside, random_tasks, save_tasks, tasks_file_beside
 
 
 def _world() -> World:
@@ -212,3 +212,15 @@ def test_fuzz_task_loader_raises_only_input_error(fuzz_dir, raw: bytes):
 
 
 _FUZZ_WORLD = _world()
+
+
+def test_the_task_file_beside_a_world(tmp_path):
+    world = tmp_path / "cave.world"
+    world.write_text("")
+    assert tasks_file_beside(str(world)) is None
+    (tmp_path / "cave.tasks.yaml").write_text("tasks: []\n")
+    assert tasks_file_beside(str(world)) == str(tmp_path / "cave.tasks.yaml")
+    assert tasks_file_beside(str(tmp_path / "cave.png")) == str(tmp_path / "cave.tasks.yaml")
+    with pytest.raises(InputError, match="no task file beside the world"):
+        load_tasks_beside(str(tmp_path / "emporium.world"))
+    assert load_tasks_beside(str(world)) == []

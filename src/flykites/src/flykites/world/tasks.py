@@ -46,6 +46,19 @@ def tasks_file_beside(world_path: str) -> Optional[str]:
     return candidate if os.path.exists(candidate) else None
 
 
+def load_tasks_beside(world_path: str, world: Optional[World] = None) -> List["TaskSpec"]:
+    """The tasks of :func:`tasks_file_beside` (for tools that need a task file).
+
+    Raises:
+        InputError: there is no ``X.tasks.yaml`` beside the world, or it is bad.
+    """
+    path = tasks_file_beside(world_path)
+    if path is None:
+        expected = os.path.splitext(world_path)[0] + ".tasks.yaml"
+        raise InputError(world_path, f"no task file beside the world (expected {expected})")
+    return load_tasks(path, world)
+
+
 def load_tasks(path: str, world: Optional[World] = None) -> List[TaskSpec]:
     """Read and validate a task file.
 
@@ -188,4 +201,4 @@ def random_tasks(world: World, k: int, seed: int, min_separation_m: float = 8.0,
     return out
 
 
-__all__ = ["TaskSpec", "load_tasks", "tasks_file_beside", "save_tasks", "random_tasks", "TASK_CLEARANCE_M"]
+__all__ = ["TaskSpec", "load_tasks", "load_tasks_beside", "tasks_file_beside", "save_tasks", "random_tasks", "TASK_CLEARANCE_M"]
