@@ -38,3 +38,13 @@ def test_bad_robot_count_exits_2(rooms_png):
     proc = subprocess.run([sys.executable, "-m", "flykites.cli", "run", "--world", str(rooms_png),
                            "--robots", "0"], capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+def test_a_misspelt_method_stops_compare_before_any_run(rooms_png, tmp_path, capsys):
+    out = tmp_path / "cmp"
+    code = main(["compare", "--worlds", str(rooms_png), "--methods", "flykites,opdm", "--seeds", "1",
+                 "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--methods: unknown method 'opdm'; did you mean 'op-dm'?" in err
+    assert not out.exists()

@@ -8,7 +8,7 @@ Each command returns an exit code; bad input raises
 import os
 from typing import List, Optional
 
-from ..errors import InputError
+from ..errors import InputError, did_you_mean
 
 
 def _int_arg(text: str, name: str, minimum: int) -> int:
@@ -43,9 +43,18 @@ def parse_seeds(text: str) -> List[int]:
 
 
 def parse_methods(text: str) -> List[str]:
+    """``--methods``: known method names separated by commas.  A misspelt name
+    stops the command before any run (the harness would only report every
+    run of it as failed, minutes later)."""
+    from ..methods import available_methods
     methods = [m.strip() for m in str(text).split(",") if m.strip()]
     if not methods:
         raise InputError("<cli>", "expected method names separated by commas", field="--methods")
+    known = available_methods()
+    for name in methods:
+        if name not in known:
+            raise InputError("<cli>", f"unknown method {name!r}{did_you_mean(name, known)} "
+                                      f"(expected one of: {', '.join(known)})", field="--methods")
     return methods
 
 
