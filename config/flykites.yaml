@@ -39,5 +39,6 @@ flykites:
   operator_interaction_s: 10.0   # T2: scripted operator's time to confirm a task [s]
   max_relay_fraction: 0.5    # the operator walks along a chain that would take more than this share of the free robots [-]
   walk_when_sooner: false    # the operator walks to a task robot itself when that links it sooner than a chain (not in the paper)
+  walk_margin_s: 0.0         # with walk_when_sooner: walk also when that links the task robot at most this much later than the chain [s] (not in the paper)
   operator_step_m: 12.0      # how far the operator walks toward the fleet per update [m]
   task_visibility_m: 10.0    # a task is discovered when seen within this range [m]

@@ -57,6 +57,15 @@ def test_the_speed_spread_may_be_off_and_its_example_file_turns_it_on():
     assert on.speed_spread == 0.02 and on.replace(speed_spread=0.0) == Config()
 
 
+def test_the_walk_option_is_off_and_its_example_file_turns_it_on_with_a_margin():
+    assert Config().walk_when_sooner is False and Config().walk_margin_s == 0.0
+    on = load_config(str(REPO / "config" / "walk_when_sooner.yaml"))
+    assert on.walk_when_sooner and on.walk_margin_s == 60.0
+    assert on.replace(walk_when_sooner=False, walk_margin_s=0.0) == Config()
+    with pytest.raises(InputError, match="walk_margin_s"):
+        Config(walk_margin_s=-1.0).validate()
+
+
 def test_an_unknown_parameter_gets_a_suggestion_only_when_one_is_close(tmp_path):
     from flykites.errors import did_you_mean
     assert did_you_mean("meeting_wait", ["meeting_wait_s", "dt_s"]) == "; did you mean 'meeting_wait_s'?"

@@ -1,6 +1,7 @@
 """The operator's choice (config walk_when_sooner, not in the paper) between a
 relay chain and walking to the task robot itself: it walks only when it would
-link the robot sooner than the chain would stand."""
+link the robot sooner than the chain would stand (or, with walk_margin_s, at
+most that much later)."""
 
 import dataclasses
 
@@ -13,15 +14,16 @@ ROBOTS = ("robot_1", "robot_2", "robot_3")
 TASK = (10.0, 1.0)
 
 
-def desk_with_task(walk_when_sooner: bool = True, relay_learns_s: float = 300.0, relay_here: bool = False):
+def desk_with_task(walk_when_sooner: bool = True, relay_learns_s: float = 300.0, relay_here: bool = False,
+                   walk_margin_s: float = 0.0):
     """A 12 m x 2 m corridor, all known free; the operator at (1, 1), task 7
     of robot_2 at (10, 1), 9 m away: one relay (robot_3) is needed.  robot_3
     learns its role at the operator now (``relay_here``) or at its next
     meeting with its ring predecessor robot_1, ``relay_learns_s`` ahead."""
     setup = MissionSetup(grid_shape=(20, 120), resolution=0.1, origin=(0.0, 0.0), robots=ROBOTS,
                          start=(1.0, 1.0))
-    op = FlyKitesOperator(setup, dataclasses.replace(Config(), walk_when_sooner=walk_when_sooner),
-                          script={7: (1.0, 30.0)})
+    config = dataclasses.replace(Config(), walk_when_sooner=walk_when_sooner, walk_margin_s=walk_margin_s)
+    op = FlyKitesOperator(setup, config, script={7: (1.0, 30.0)})
     op.knowledge.data[:, :] = 0
     op.knowledge.data[[0, -1], :] = 100
     op.now = 100.0
@@ -59,8 +61,20 @@ def test_the_chain_stays_when_the_relay_is_here_and_drives_there_first():
     assert choice(op, rec, topo, roles) is None
 
 
+def test_a_margin_lets_the_operator_walk_when_the_chain_would_stand_a_little_sooner():
+    # As above the chain stands first (the relay drives ~3 m, the operator walks ~4 m at half the
+    # speed), but by less than 60 s: with walk_margin_s 60 the operator walks, with 5 s it does not.
+    op, rec, topo, roles = desk_with_task(relay_here=True, walk_margin_s=60.0)
+    walk = choice(op, rec, topo, roles)
+    assert walk is not None and walk[1].n_relays == 0
+    event = next(e for e in op.log.drain() if e.kind == "walk_instead_of_chain")
+    assert event.get("chain_s") < event.get("walk_s") < event.get("chain_s") + 60.0
+    op, rec, topo, roles = desk_with_task(relay_here=True, walk_margin_s=5.0)
+    assert choice(op, rec, topo, roles) is None
+
+
 def test_no_walk_when_switched_off_or_while_another_chain_stands():
-    op, rec, topo, roles = desk_with_task(walk_when_sooner=False)
+    op, rec, topo, roles = desk_with_task(walk_when_sooner=False, walk_margin_s=600.0)
     assert choice(op, rec, topo, roles) is None
     op, rec, topo, roles = desk_with_task()
     assert choice(op, rec, topo, roles, standing=True) is None

@@ -76,6 +76,8 @@ class Config:
     walk_when_sooner: bool = False       # the operator walks to a task robot itself (no chain) when that
                                          # links it sooner than the chain would stand (not in the paper;
                                          # off by default; see README)
+    walk_margin_s: float = 0.0           # with walk_when_sooner: walk also when that links the task robot
+                                         # at most this much later than the chain [s] (not in the paper)
     operator_step_m: float = 12.0        # III-B3 (II): how far the operator walks toward the fleet per update
     task_visibility_m: float = 10.0      # a task is discovered when seen within sensor range
 
@@ -84,7 +86,7 @@ class Config:
         """Check ranges; raise :class:`InputError` naming the field (and line)."""
         positive = [f.name for f in fields(self)
                     if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction",
-                                      "messenger_slack_s", "near_frontier_m", "speed_spread")
+                                      "messenger_slack_s", "near_frontier_m", "speed_spread", "walk_margin_s")
                     and f.type not in ("bool", bool)]
         for name in positive:
             value = getattr(self, name)
@@ -104,6 +106,9 @@ class Config:
         if not self.near_frontier_m >= 0.0:
             raise InputError(source, "must be >= 0 (0: off)", field="near_frontier_m",
                              line=line_of(lines or {}, ("near_frontier_m",)) if lines else None)
+        if not self.walk_margin_s >= 0.0:
+            raise InputError(source, "must be >= 0", field="walk_margin_s",
+                             line=line_of(lines or {}, ("walk_margin_s",)) if lines else None)
         if not 0.0 <= self.speed_spread < 0.5:
             raise InputError(source, "must be in [0, 0.5) (0: off)", field="speed_spread",
                              line=line_of(lines or {}, ("speed_spread",)) if lines else None)

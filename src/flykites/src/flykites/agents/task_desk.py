@@ -559,8 +559,8 @@ class TaskDesk(LostRobotWatch, RingTransitions):
                         standing: bool, unfree: Set[str]) -> Optional[Tuple[Point, RelayTopology]]:
         """Not in the paper, off by default (config ``walk_when_sooner``): the
         operator walks to the task robot itself, as op-dm does, when it would
-        link it sooner than the planned chain stands; no relay leaves
-        exploration.  The extreme case of III-B3 (I), a walk along the
+        link it sooner than the planned chain stands (or at most
+        ``walk_margin_s`` later); no relay leaves exploration.  The extreme case of III-B3 (I), a walk along the
         topology to its last anchor.  The chain's time is estimated as the
         decision travels in stage I of III-C1: each relay learns it at its
         next meeting with its predecessor once that one has it (else a T_h
@@ -589,7 +589,9 @@ class TaskDesk(LostRobotWatch, RingTransitions):
             anchor_field = nav.field(roles[name].anchor)
             drive_m = anchor_field.distance_to(p) if anchor_field is not None else math.inf
             chain_s = max(chain_s, learn + drive_m / op.config.robot_speed_mps)
-        if not math.isfinite(walk_s) or op.now + walk_s >= chain_s:
+        # walk_margin_s: a walk keeps every relay exploring, which is worth
+        # some time (seeds 0-19, 60 s: BENCHMARKS, "Options that are off by default").
+        if not math.isfinite(walk_s) or op.now + walk_s >= chain_s + op.config.walk_margin_s:
             return None
         op.log.add(op.now, "walk_instead_of_chain", task_id=rec.task_id, walk_s=walk_s,
                    chain_s=chain_s - op.now)
