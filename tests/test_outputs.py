@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from flykites.outputs import plain, write_json, write_text
+from flykites.outputs import plain, read_json, write_json, write_text
 
 
 def test_plain_makes_strict_json_of_numpy_values():
@@ -51,3 +51,12 @@ def test_written_files_get_the_usual_permissions(tmp_path):
     finally:
         os.umask(old)
     assert os.stat(path).st_mode & 0o777 == 0o644
+
+
+def test_read_json_gives_none_for_a_missing_or_broken_file(tmp_path):
+    path = str(tmp_path / "metrics.json")
+    assert read_json(path) is None
+    write_json(path, {"finish_time_s": math.inf})
+    assert read_json(path) == {"finish_time_s": math.inf}
+    (tmp_path / "metrics.json").write_text('{"finish_time_s": 18')      # cut short
+    assert read_json(path) is None

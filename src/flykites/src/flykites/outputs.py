@@ -1,5 +1,5 @@
 """Writing the project's output files: whole or not at all, and JSON with
-numpy values in it.
+numpy values in it; and reading a JSON output back.
 
 A file is written to a temporary file beside it and moved into place, so a
 crash or a full disk never leaves half a report for a reader.  JSON comes in
@@ -16,7 +16,7 @@ two flavours, because readers differ:
 import json
 import math
 import os
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
@@ -76,3 +76,13 @@ def write_json(path: str, data: Any, indent: int = 2, sort_keys: bool = False) -
     :func:`json_default`, non-finite floats as ``Infinity``/``NaN``).
     Returns ``path``."""
     return write_text(path, json.dumps(data, indent=indent, sort_keys=sort_keys, default=json_default) + "\n")
+
+
+def read_json(path: str) -> Optional[Any]:
+    """The JSON value in ``path``, or None when the file is missing,
+    unreadable or not JSON (a run that failed or was cut short)."""
+    try:
+        with open(path, "r", encoding="utf-8") as handle:
+            return json.load(handle)
+    except (OSError, ValueError):
+        return None

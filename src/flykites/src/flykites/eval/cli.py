@@ -100,8 +100,8 @@ def _print_and_write(text: str, out: Optional[str]) -> int:
     """Print a markdown report and, with ``--out FILE``, also write it there."""
     print(text)
     if out:
-        with open(out, "w", encoding="utf-8") as handle:
-            handle.write(text)
+        from ..outputs import write_text
+        write_text(out, text)
         print(f"wrote {out}")
     return 0
 

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..progress import ProgressBar
 from ..errors import InputError
-from ..outputs import write_json
+from ..outputs import read_json, write_json
 
 # (metrics key, table header, csv stem, decimals); order of Table I then the map times.
 COLUMNS: Tuple[Tuple[str, str, str, int], ...] = (
@@ -296,14 +296,6 @@ def _write_csv(path: str, rows: Sequence[Sequence[str]]) -> None:
         csv.writer(handle).writerows(rows)
 
 
-def _read_json(path: str) -> Optional[Any]:
-    try:
-        with open(path, "r", encoding="utf-8") as handle:
-            return json.load(handle)
-    except (OSError, ValueError):
-        return None
-
-
 # ----------------------------------------------------------------------------- compare
 
 def compare(worlds: List[str], methods: List[str], seeds: Union[int, List[int]], workers: int,
@@ -411,7 +403,7 @@ def _cached_metrics(run_dir: str, key: str) -> Optional[Dict[str, Any]]:
     with open(key_path, "r", encoding="utf-8") as handle:
         if handle.read().strip() != key:
             return None
-    metrics = _read_json(metrics_path)
+    metrics = read_json(metrics_path)
     return metrics if isinstance(metrics, dict) else None
 
 
@@ -668,7 +660,7 @@ def load_runs(out: str) -> Tuple[List[RunOutcome], List[str], List[str]]:
     """Runs found under ``out/runs`` (worlds and methods in ``compare.json``
     order when present, else sorted).  A run folder with ``error.txt`` and no
     metrics counts as failed."""
-    manifest = _read_json(os.path.join(out, "compare.json")) or {}
+    manifest = read_json(os.path.join(out, "compare.json")) or {}
     root = os.path.join(out, "runs")
     found: List[RunOutcome] = []
     worlds_seen: List[str] = []
@@ -688,7 +680,7 @@ def load_runs(out: str) -> Tuple[List[RunOutcome], List[str], List[str]]:
                 if seeds_wanted is not None and int(seed) not in seeds_wanted:
                     continue
                 run_dir = os.path.join(mdir, seed)
-                metrics = _read_json(os.path.join(run_dir, "metrics.json"))
+                metrics = read_json(os.path.join(run_dir, "metrics.json"))
                 method = (metrics or {}).get("method") or method_names.get(mdir_name, mdir_name)
                 if isinstance(metrics, dict):
                     outcome = RunOutcome(world, method, int(seed), "cached", run_dir, metrics)
@@ -721,7 +713,7 @@ def rebuild(out: str) -> Dict[str, str]:
 # ----------------------------------------------------------------------------- plots
 
 def _coverage_of(run: RunOutcome) -> Optional[Dict[str, Any]]:
-    data = _read_json(os.path.join(run.run_dir, "coverage.json"))
+    data = read_json(os.path.join(run.run_dir, "coverage.json"))
     return data if isinstance(data, dict) and data.get("t") else None
 
 

@@ -25,7 +25,6 @@ Command: ``flykites diverge BASE OTHER`` with two run folders
 both hold).
 """
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -34,8 +33,9 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..errors import InputError
+from ..outputs import read_json
 from ..sim.trace_files import EVENTS_FILE, TRAJECTORIES_FILE, read_events, read_trajectories
-from .compare import load_runs, pipe_table
+from .compare import load_runs, pipe_table, task_latency
 from .paired import sign_test_p
 
 POSITION_TOLERANCE_MM = 1     # positions are stored to the millimetre
@@ -158,10 +158,9 @@ def parting_of(base_dir: str, other_dir: str) -> Parting:
 
 
 def _latency(task: Dict[str, Any]) -> float:
-    found, done = task.get("discovered_s"), task.get("completed_s")
-    if found is None or done is None:
-        return math.inf
-    return float(done) - float(found)
+    """:func:`~flykites.eval.compare.task_latency`, inf for a task not completed."""
+    latency = task_latency(task)
+    return math.inf if latency is None else latency
 
 
 def task_effects(base_metrics: Dict[str, Any], other_metrics: Dict[str, Any],
@@ -249,11 +248,7 @@ def diverge_runs(base_dir: str, other_dir: str) -> str:
     """Markdown report of two run folders."""
     metrics = []
     for folder in (base_dir, other_dir):
-        try:
-            with open(os.path.join(folder, "metrics.json"), "r", encoding="utf-8") as handle:
-                m = json.load(handle)
-        except (OSError, ValueError):
-            m = None
+        m = read_json(os.path.join(folder, "metrics.json"))
         if not isinstance(m, dict):
             raise InputError(folder, "no readable metrics.json: not a run folder (flykites run --out DIR)")
         metrics.append(m)
