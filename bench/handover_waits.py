@@ -34,7 +34,7 @@ from flykites.sim.trace_files import read_events
 from flykites.world.model import load_world
 from flykites.world.tasks import load_tasks_beside
 
-# Modes in which a robot holds a role; only "transition" keeps handover meetings.
+# Events that end a robot's way to its role (stage I: only then does it keep handover meetings).
 ROLE_ENDS = ("at_anchor", "task_released", "role_superseded", "role_given_up")
 
 
