@@ -17,7 +17,7 @@ flykites:
   sample_interval_s: 5.0     # coverage sampling period [s]
   coverage_goal: 0.99        # share of the reachable free area that counts as explored [-]
   time_limit_s: 6000.0       # safety stop of one run [s]
-  speed_spread: 0.0          # each robot's true speed is nominal x a seeded factor in [1 - this, 1 + this]; agents plan with the nominal speed [-] (0: off; see README)
+  speed_spread: 0.0          # each robot's true speed is nominal x a seeded factor in [1 - this, 1 + this]; agents plan with the nominal speed [-] (0: off; see docs/design-choices.md)
   # planning
   plan_stride_cells: 3       # path lattice spacing [cells] (0.3 m)
   frontier_min_cells: 4      # smallest frontier cluster [cells]
@@ -30,7 +30,7 @@ flykites:
   messenger_slack_s: .inf    # the messenger's return (eq. 6) is due this long after t + T^_h at the latest [s]; 0: the strict bound, .inf: no bound
   spare_visits: false        # a robot with nothing to explore before its meeting visits the operator if that fits (not in the paper)
   home_when_explored: true   # a robot whose own map has no frontier left drops its meetings and goes home (not in the paper)
-  near_frontier_m: 0.0       # between meetings a frontier this near [m, by way] comes before the allotted ones while no task is open, if the next event still fits (not in the paper; 0: off; 20 helps spread mode only, see README)
+  near_frontier_m: 0.0       # between meetings a frontier this near [m, by way] comes before the allotted ones while no task is open, if the next event still fits (not in the paper; 0: off; 20 helps spread mode only, see docs/design-choices.md)
   task_news_goes_home: true  # news of a task the operator has not heard of goes home at once (not in the paper)
   meeting_wait_s: 40.0       # wait limit for a partner that does not come [s]
   nav_slack: 1.15            # safety factor on travel-time estimates [-]

@@ -36,8 +36,8 @@ class Config:
     time_limit_s: float = 6000.0         # safety stop of a run
     speed_spread: float = 0.0            # each robot's true speed is the nominal one times a factor drawn
                                          # by the seed from [1 - this, 1 + this]; the agents still plan
-                                         # with the nominal speed (0: off; see README, "Start positions
-                                         # and seeds": without it some seeds repeat another's mission)
+                                         # with the nominal speed (0: off; see docs/design-choices.md,
+                                         # "Start positions and seeds": without it some seeds repeat another's mission)
 
     # --- planning ---
     plan_stride_cells: int = 3           # path lattice spacing (0.3 m): planning graphs are 9x smaller
@@ -53,16 +53,17 @@ class Config:
                                          # none fits before t + T^_h (not in the paper, see coordination)
     messenger_slack_s: float = math.inf  # the messenger's return (eq. 6) is due this long after t + T^_h
                                          # at the latest (at once if it cannot make that): 0 is the strict
-                                         # bound; inf lets the route put it anywhere (see README)
+                                         # bound; inf lets the route put it anywhere (see docs/design-choices.md)
     spare_visits: bool = False           # a robot with nothing to explore before its meeting visits the
-                                         # operator if that fits (not in the paper; off: see README)
+                                         # operator if that fits (not in the paper; off: see docs/design-choices.md)
     home_when_explored: bool = True      # a robot whose own map has no frontier left drops its ring
-                                         # meetings and goes home (not in the paper; see README)
+                                         # meetings and goes home (not in the paper; see docs/design-choices.md)
     near_frontier_m: float = 0.0         # between meetings, a frontier this near (by way) comes before the
                                          # allotted ones while no task is open and the next event still
-                                         # fits (not in the paper; 0: off; 20 helps spread mode only, see README)
+                                         # fits (not in the paper; 0: off; 20 helps spread mode only,
+                                         # see docs/design-choices.md)
     task_news_goes_home: bool = True     # a pair holding news of a task the operator has not heard of
-                                         # sends its messenger at once (not in the paper; see README)
+                                         # sends its messenger at once (not in the paper; see docs/design-choices.md)
     meeting_wait_s: float = 40.0         # wait limit for a partner that does not show up
     nav_slack: float = 1.15              # travel-time estimates are multiplied by this for safety
     nav_cache_fleet_mb: float = 256.0    # cached distance fields of the whole fleet (MiB); each agent
@@ -75,7 +76,7 @@ class Config:
                                          # more robots keep exploring (the paper moves it when L_k > N-1)
     walk_when_sooner: bool = False       # the operator walks to a task robot itself (no chain) when that
                                          # links it sooner than the chain would stand (not in the paper;
-                                         # off by default; see README)
+                                         # off by default; see docs/design-choices.md)
     walk_margin_s: float = 0.0           # with walk_when_sooner: walk also when that links the task robot
                                          # at most this much later than the chain [s] (not in the paper)
     operator_step_m: float = 12.0        # III-B3 (II): how far the operator walks toward the fleet per update

@@ -15,7 +15,8 @@ and calls them from its spread-mode protocol:
   notices come down the chain (:meth:`RelayRole._release`,
   :meth:`RelayRole._replanned`);
 * a task robot whose task the operator confirmed waits for its role at p_k
-  (:meth:`RelayRole._await_at_task`; not in the paper, see README).
+  (:meth:`RelayRole._await_at_task`; not in the paper, see
+  docs/design-choices.md).
 """
 
 import dataclasses
