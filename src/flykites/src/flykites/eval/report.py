@@ -266,8 +266,10 @@ def report_from_dir(directory: str) -> str:
 
     A compare folder (with ``runs/``) gets its tables, plots and report
     rebuilt from the runs' metrics.  A run folder needs only metrics.json;
-    map.png, coverage.png and tasks.png are embedded when present (they need
-    the trace, which is not stored), else replaced by a note.
+    map.png, coverage.png and tasks.png are embedded when present, else
+    coverage.png and tasks.png are drawn from coverage.json and metrics.json
+    where those suffice; map.png needs the robots' final maps, which the
+    folder does not store.
 
     Raises:
         InputError: the folder has neither runs/ nor metrics.json, or a
