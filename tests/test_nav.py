@@ -184,6 +184,27 @@ def test_a_door_narrower_than_the_lattice_is_passed_through_a_fine_bridge():
     assert cut_passages(nav.trav, nav.node_cells, nav.graph, margin_cells=6) == []
 
 
+def test_bridges_join_every_lattice_node_the_fine_grid_connects():
+    """On cluttered random maps (seeded) every two lattice nodes of one
+    4-connected traversable component are joined in the bridged graph.  A
+    diagonal lattice edge may cross a corner that splits the fine grid, so one
+    lattice component can lie in two fine components; a room bridged to such a
+    component used to stay cut off (seeds 39, 40, 42, 44 and 45 here; in a
+    mission: a room behind a 0.4 m door whose frontiers no robot could reach)."""
+    from scipy.sparse.csgraph import connected_components
+    for seed in range(100):
+        rng = np.random.default_rng(seed)
+        m = np.where(rng.random((40, 40)) < 0.25, 100, 0).astype(np.int8)
+        nav = NavGraph(m, RES, ORIGIN, radius_m=0.0, stride=3)     # radius 0: traversable = free
+        fine, _ = ndimage.label(nav.trav)
+        lattice_nodes = int((nav.node_index >= 0).sum())
+        _, comp = connected_components(nav.graph, directed=False)
+        node_fine = fine[nav.node_cells[:lattice_nodes, 0], nav.node_cells[:lattice_nodes, 1]]
+        for f in np.unique(node_fine):
+            parts = np.unique(comp[:lattice_nodes][node_fine == f])
+            assert parts.size == 1, f"seed {seed}: fine component {f} split into lattice components {parts}"
+
+
 def test_no_bridge_through_a_closed_wall():
     nav = NavGraph(door_map(open_door=False), RES, ORIGIN, radius_m=0.1, stride=3)
     assert nav.n_nodes == int((nav.node_index >= 0).sum())

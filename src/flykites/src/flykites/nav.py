@@ -106,7 +106,8 @@ def cut_passages(trav: np.ndarray, node_cells: np.ndarray, graph: csr_matrix,
     between two walls) narrower than its spacing: the room behind it is a
     separate component of the lattice although the robot fits through.  For
     each lattice component that shares a component of ``trav`` with a larger
-    one (at most ``max_bridges``, largest first), the shortest 8-connected
+    one (each part of it, where it lies in several components of ``trav``; at
+    most ``max_bridges``, largest first), the shortest 8-connected
     path on ``trav`` without corner cutting from its nodes to a node of
     another lattice component, searched within the component's bounding box
     grown by ``margin_cells`` (then 4 and 16 times that, then the whole fine
@@ -139,21 +140,27 @@ def cut_passages(trav: np.ndarray, node_cells: np.ndarray, graph: csr_matrix,
     sizes = np.bincount(comp)
     order = np.argsort(comp, kind="stable")
     members_of = np.split(order, np.cumsum(sizes)[:-1])
-    # The largest lattice component of each fine component is the one the others join.
+    # A lattice component may lie in several fine components: a diagonal lattice
+    # edge checks only the cells on its diagonal, so it can cross a corner that
+    # splits the 4-connected fine grid.  Each (component, fine component) part is
+    # bridged on its own; otherwise a room bridged to such a component stayed cut
+    # off when that component counted as the main one of its other fine part.
+    fines_of = [np.unique(node_fine[m]) for m in members_of]
+    # The largest lattice component in each fine component is the one the others join.
     main_of_fine: Dict[int, int] = {}
     by_size = [int(c) for c in np.argsort(-sizes, kind="stable")]
     for c in by_size:
-        main_of_fine.setdefault(int(node_fine[members_of[c][0]]), c)
+        for f in fines_of[c]:
+            main_of_fine.setdefault(int(f), c)
     h, w = trav.shape
     paths: List[np.ndarray] = []
     fine_nodes: Dict[int, np.ndarray] = {}      # the nodes of each split fine component
-    for c in by_size:
-        members = members_of[c]
-        f = int(node_fine[members[0]])
+    for c, f in [(c, int(f)) for c in by_size for f in fines_of[c]]:
         if main_of_fine[f] == c:
             continue
         if len(paths) >= max_bridges:
             break
+        members = members_of[c][node_fine[members_of[c]] == f]
         if f not in fine_nodes:
             fine_nodes[f] = np.flatnonzero(node_fine == f)
         pool = fine_nodes[f]
