@@ -171,6 +171,28 @@ def test_a_robot_looks_for_a_walking_operator_toward_the_task_it_walks_for():
     assert r.operator.target == (15.0, 2.0)
 
 
+def test_a_robot_looks_for_the_operator_at_a_confirmed_task_before_one_just_discovered():
+    """willow_full seed 4: the operator walked to the chain of a confirmed
+    task; the robots searched first at a task found later, which the
+    operator had not heard of, and reached it 370 s later than at the
+    confirmed task's place.  A confirmed task comes before a received one,
+    and a received one before one only discovered, whatever their ages."""
+    from flykites.agents.packets import OperatorState
+    r = robot("robot_3", "robot_2", "robot_4")
+    r.operator = r.operator_heard = OperatorState((1.0, 1.0), (1.0, 1.0), 100.0)
+    r.here = (1.0, 1.0)
+    r.tasks[2] = TaskNews(2, (12.0, 12.0), "robot_8", 1.0, "confirmed", stamp_s=150.0)
+    r.tasks[3] = TaskNews(3, (15.0, 2.0), "robot_7", 1.0, "discovered", stamp_s=300.0)
+    r.tasks[4] = TaskNews(4, (2.0, 15.0), "robot_6", 1.0, "received", stamp_s=250.0)
+    targets = []
+    for _ in range(3):
+        r._search_operator()
+        r._search_operator()
+        targets.append(r.operator.target)
+        r.here = r.operator.target
+    assert targets == [(12.0, 12.0), (2.0, 15.0), (15.0, 2.0)]
+
+
 def test_a_robot_looks_for_the_operator_at_an_open_task_heard_of_before_its_news():
     """Cave soak run 12: the operator left on a direct transition to a task
     queued before the messenger's news of it; the messenger searched where

@@ -481,7 +481,8 @@ class FlyKitesRobot(RelayRole):
         we heard of (at most two operator steps: an announcement whose echo
         may have been lost) first where it stood when it announced it; then
         the end of the newest relay chain we know (the operator stands next
-        to its last relay), else the place of a task it may walk to, else
+        to its last relay), else the place of a task it may walk to (one it
+        confirmed before one it may not have heard of), else
         where it stood, else the place of any open task, else the newest
         robot position, skipping places already searched.
         The guess keeps the old stamp, so any real news of the operator
@@ -519,8 +520,14 @@ class FlyKitesRobot(RelayRole):
         # the way to an open task we pass it, or the relays of its chain
         # (a task we found ourselves may be one it walks for without our
         # knowing: its decision may not have reached us).
-        asked = [(n.stamp_s, n.point) for n in self.tasks.values()
-                 if n.status in ("discovered", "received", "confirmed") and n.task_id not in self.finished_tasks]
+        # A task the operator confirmed is one it serves; one only discovered
+        # it may not have heard of: confirmed first, then received, then
+        # discovered, each newest first (newest first alone sent the fleet to
+        # a task just found, which the operator had not heard of, while it
+        # stood at the end of a confirmed task's chain: willow_full seed 4).
+        rank = {"confirmed": 2, "received": 1, "discovered": 0}
+        asked = [(n.stamp_s, n.point, rank[n.status]) for n in self.tasks.values()
+                 if n.status in rank and n.task_id not in self.finished_tasks]
         # News younger than our news of the operator first: it tells where
         # the operator may have gone.
         newer = [[sp for sp in group if sp[0] > self.operator_heard.stamp_s] for group in (ends, asked, seen)]
@@ -548,7 +555,8 @@ class FlyKitesRobot(RelayRole):
             # return, and robots that searched only robot positions did not
             # find it for 300 s).
             for group in order + newer[2:] + [seen, heard]:
-                for _, point in sorted(group, key=lambda sp: -sp[0]):
+                for sp in sorted(group, key=lambda sp: (-sp[2] if len(sp) > 2 else 0, -sp[0])):
+                    point = sp[1]
                     if fresh(tuple(point)):
                         self.operator = OperatorState(tuple(point), tuple(point), self.operator.stamp_s)
                         self.log.add(self.now, "operator_search", point=tuple(point))
