@@ -171,6 +171,18 @@ def test_a_robot_looks_for_a_walking_operator_toward_the_task_it_walks_for():
     assert r.operator.target == (15.0, 2.0)
 
 
+def search_rounds(r: FlyKitesRobot, rounds: int) -> list:
+    """The places ``r`` searches for the operator, missing it twice at each
+    (the first miss waits there), over ``rounds`` rounds."""
+    targets = []
+    for _ in range(rounds):
+        r._search_operator()
+        r._search_operator()
+        targets.append(r.operator.target)
+        r.here = r.operator.target
+    return targets
+
+
 def test_a_robot_looks_for_the_operator_at_a_confirmed_task_before_one_just_discovered():
     """willow_full seed 4: the operator walked to the chain of a confirmed
     task; the robots searched first at a task found later, which the
@@ -184,13 +196,7 @@ def test_a_robot_looks_for_the_operator_at_a_confirmed_task_before_one_just_disc
     r.tasks[2] = TaskNews(2, (12.0, 12.0), "robot_8", 1.0, "confirmed", stamp_s=150.0)
     r.tasks[3] = TaskNews(3, (15.0, 2.0), "robot_7", 1.0, "discovered", stamp_s=300.0)
     r.tasks[4] = TaskNews(4, (2.0, 15.0), "robot_6", 1.0, "received", stamp_s=250.0)
-    targets = []
-    for _ in range(3):
-        r._search_operator()
-        r._search_operator()
-        targets.append(r.operator.target)
-        r.here = r.operator.target
-    assert targets == [(12.0, 12.0), (2.0, 15.0), (15.0, 2.0)]
+    assert search_rounds(r, 3) == [(12.0, 12.0), (2.0, 15.0), (15.0, 2.0)]
 
 
 def test_a_robot_looks_for_the_operator_at_an_open_task_heard_of_before_its_news():
@@ -206,12 +212,7 @@ def test_a_robot_looks_for_the_operator_at_an_open_task_heard_of_before_its_news
     r.states["robot_5"] = RobotState("robot_5", (2.0, 2.0), 300.0, "spread")
     r.tasks[2] = TaskNews(2, (12.0, 4.0), "robot_7", 1.0, "received", stamp_s=60.0)
     r.tasks[3] = TaskNews(3, (5.0, 5.0), "robot_8", 1.0, "done", stamp_s=70.0)
-    targets = []
-    for _ in range(4):
-        r._search_operator()
-        r._search_operator()
-        targets.append(r.operator.target)
-        r.here = r.operator.target
+    targets = search_rounds(r, 4)
     assert targets[:3] == [(4.0, 14.0), (12.0, 4.0), (2.0, 2.0)]
     assert (5.0, 5.0) not in targets
 
