@@ -513,9 +513,11 @@ class FlyKitesRobot(RelayRole):
 
         def fresh(p: Point) -> bool:
             return all(distance(p, q) > far for q in self.searched)
-        ends = [(ra.stamp_s, ra.anchor) for ra in self.relays.values()
+        # Each place as (stamp, point, rank); within a group the higher rank
+        # comes first, then the newer stamp.  Only open tasks rank above 0.
+        ends = [(ra.stamp_s, ra.anchor, 0) for ra in self.relays.values()
                 if ra.index >= 1 and ra.index == len(ra.chain) - 1 and ra.task_id not in self.finished_tasks]
-        seen = [(st.stamp_s, st.point) for st in self.states.values() if st.name != self.name]
+        seen = [(st.stamp_s, st.point, 0) for st in self.states.values() if st.name != self.name]
         # The operator walks toward p_k along the relay topology (III-B3): on
         # the way to an open task we pass it, or the relays of its chain
         # (a task we found ourselves may be one it walks for without our
@@ -531,10 +533,10 @@ class FlyKitesRobot(RelayRole):
         # News younger than our news of the operator first: it tells where
         # the operator may have gone.
         newer = [[sp for sp in group if sp[0] > self.operator_heard.stamp_s] for group in (ends, asked, seen)]
-        heard = [(self.operator_heard.stamp_s, self.operator_heard.target)]
+        heard = [(self.operator_heard.stamp_s, self.operator_heard.target, 0)]
         # Where it stood when it told the fleet that target: it may never
         # have left (a walk for a chain that never came up ends there too).
-        stood = [(self.operator_heard.stamp_s, self.operator_heard.point)]
+        stood = [(self.operator_heard.stamp_s, self.operator_heard.point, 0)]
         # A short walk we heard of (an announcement, III-B3 (II)) may
         # never have begun: its echo was lost, and the operator still
         # stands where it told it.  Look there before crossing the map to
@@ -555,8 +557,7 @@ class FlyKitesRobot(RelayRole):
             # return, and robots that searched only robot positions did not
             # find it for 300 s).
             for group in order + newer[2:] + [seen, heard]:
-                for sp in sorted(group, key=lambda sp: (-sp[2] if len(sp) > 2 else 0, -sp[0])):
-                    point = sp[1]
+                for _, point, _ in sorted(group, key=lambda sp: (-sp[2], -sp[0])):
                     if fresh(tuple(point)):
                         self.operator = OperatorState(tuple(point), tuple(point), self.operator.stamp_s)
                         self.log.add(self.now, "operator_search", point=tuple(point))
