@@ -11,6 +11,9 @@ beside it), seeds 0..N-1, splits T3 (confirmed to chain up) into:
   ``at_anchor`` event (its way there, with any handover meeting it keeps);
 * chain up: from the last assignment to ``chain_ready_s`` (the slowest
   member and the task robot);
+* anchor wait, per chain member at its anchor before the chain stood: from
+  its ``at_anchor`` event to ``chain_ready_s`` (it holds there, off
+  exploration, for the others);
 * for the slowest member of each chain (the last at its anchor): the
   decision's way to it, then its time in transition with a handover
   meeting still ahead (stage I of III-C1), then its drive to the anchor.
@@ -38,10 +41,10 @@ def _times_after(events, agent: str, kind: str, task_id: int, t0: float) -> List
 
 def breakdown(world_path: str, seeds: int, config: Optional[Config] = None,
               first: int = 0) -> Dict[str, List[float]]:
-    """The seven lists of durations (s) over missions ``first``..``first + seeds - 1`` on ``world_path``."""
+    """The eight lists of durations (s) over missions ``first``..``first + seeds - 1`` on ``world_path``."""
     world = load_world(world_path)
     tasks = load_tasks_beside(world_path, world)
-    out: Dict[str, List[float]] = {"queue": [], "decision": [], "to_anchor": [], "chain_up": [],
+    out: Dict[str, List[float]] = {"queue": [], "decision": [], "to_anchor": [], "anchor_wait": [], "chain_up": [],
                                    "slowest_decision": [], "slowest_handover": [], "slowest_drive": []}
     for seed in range(first, first + seeds):
         # (robot, task) -> the steps it spent in transition: (time, with a meeting still ahead)
@@ -72,6 +75,8 @@ def breakdown(world_path: str, seeds: int, config: Optional[Config] = None,
                 if role and anchor:
                     out["decision"].append(role[0] - last.time_s)
                     out["to_anchor"].append(anchor[0] - role[0])
+                    if anchor[0] <= task["chain_ready_s"]:
+                        out["anchor_wait"].append(task["chain_ready_s"] - anchor[0])
                     arrivals[robot] = (anchor[0], role[0])
             if arrivals:
                 slowest = max(arrivals, key=lambda r: arrivals[r][0])
