@@ -17,6 +17,7 @@ Usage: .venv/bin/python bench/chain_eta.py WORLD [--seeds 0,1,2,3,4] [--config Y
 """
 
 import argparse
+import math
 import statistics
 from typing import List, Tuple
 
@@ -35,7 +36,13 @@ def chain_lags(world_path: str, seed: int, config: Config) -> List[Tuple[int, fl
     original = task_desk.bottleneck_assignment
 
     def recording(cost):
-        result = original(cost)
+        # The desk logs a relay_planner_call for every call, infeasible ones
+        # too, so every call records a value (NaN when none) to stay aligned.
+        try:
+            result = original(cost)
+        except Exception:
+            values.append(math.nan)
+            raise
         values.append(float(result[1]))
         return result
 
@@ -56,7 +63,7 @@ def chain_lags(world_path: str, seed: int, config: Config) -> List[Tuple[int, fl
         assigned = [e.time_s for e in events if e.kind == "task_assigned" and dict(e.data).get("task_id") == task["id"]]
         if not assigned or task["chain_ready_s"] is None:
             continue
-        at = [v for t, v in planned.get(task["id"], []) if abs(t - assigned[-1]) < 1e-6]
+        at = [v for t, v in planned.get(task["id"], []) if abs(t - assigned[-1]) < 1e-6 and math.isfinite(v)]
         if at:
             out.append((task["id"], assigned[-1], at[-1], task["chain_ready_s"]))
     return out

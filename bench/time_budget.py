@@ -23,9 +23,9 @@ Usage: .venv/bin/python bench/time_budget.py WORLD [--seeds 0,1] [--tasks] [--co
 
 import argparse
 import collections
-import math
 from typing import Counter, Dict, Optional, Tuple
 
+from flykites.agents.base import distance
 from flykites.config import Config, load_config
 from flykites.sim.mission import run_mission
 from flykites.world.model import load_world
@@ -33,10 +33,6 @@ from flykites.world.tasks import load_tasks_beside
 
 MOVED_M = 0.05      # a step with less travel than this counts as standing [m]
 AT_MEETING_M = 2.0  # standing this near the next meeting's place counts as waiting there [m]
-
-
-def _near(a: Tuple[float, float], b: Tuple[float, float], within_m: float) -> bool:
-    return math.hypot(a[0] - b[0], a[1] - b[1]) < within_m
 
 
 def classify(agent, here: Tuple[float, float], moving: bool, operator: Optional[Tuple[float, float]],
@@ -51,14 +47,14 @@ def classify(agent, here: Tuple[float, float], moving: bool, operator: Optional[
         return "home_move" if moving else "home_wait"
     if moving:
         goal = agent.driver.goal
-        if goal is not None and ev is not None and _near(goal, ev.point, 1.0):
+        if goal is not None and ev is not None and distance(goal, ev.point) < 1.0:
             return "to_meeting"
         if goal is not None and agent.knowledge.is_frontier_goal(goal, 1.5):
             return "frontier"
         return "other"
-    if ev is not None and ev.kind == "meet" and _near(here, ev.point, AT_MEETING_M):
+    if ev is not None and ev.kind == "meet" and distance(here, ev.point) < AT_MEETING_M:
         return "wait_at_meeting"
-    if operator is not None and _near(here, operator, link_m):
+    if operator is not None and distance(here, operator) < link_m:
         return "at_operator"
     return "other"
 
@@ -79,7 +75,7 @@ def budget(world_path: str, seed: int, with_tasks: bool, config: Config) -> Tupl
             here = positions[name]
             last = previous.get(name, here)
             previous[name] = here
-            moving = math.hypot(here[0] - last[0], here[1] - last[1]) > MOVED_M
+            moving = distance(here, last) > MOVED_M
             counts[classify(agent, here, moving, operator, config.link_range_m)] += 1
 
     res = run_mission(world, method="flykites", robots=8, seed=seed, config=config, tasks=tasks,
