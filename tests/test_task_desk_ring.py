@@ -166,3 +166,34 @@ def test_a_reported_ring_too_short_for_the_chain_gives_way_to_the_operators_ring
     assert op.desk._candidates("robot_1", 3, set()) == ["robot_1", "robot_3", "robot_2"]
     # Not enough free robots on either ring: none.
     assert op.desk._candidates("robot_1", 4, {"robot_1"}) == []
+
+
+def waiting_pair(op: FlyKitesOperator) -> None:
+    """robot_1 and robot_2 stand at the operator with no meeting; the ring is empty."""
+    for name in ("robot_1", "robot_2"):
+        op.states[name] = RobotState(name, (1.0, 1.0), op.now, "spread", (), "", "")
+    op.desk.ring = []
+    op.desk.waiting = ["robot_1", "robot_2"]
+
+
+def test_robots_waiting_at_the_operator_start_a_new_ring_while_the_map_has_a_frontier():
+    op = corridor_operator()
+    op.knowledge.data[1:-1, 60:] = -1      # the corridor's far half is still unknown
+    waiting_pair(op)
+    op.desk.insert_waiting("robot_2")
+    assert sorted(op.desk.ring) == ["robot_1", "robot_2"]
+    assert op.desk.waiting == []
+    assert [e.kind for e in op.log.drain()].count("ring_restart") == 1
+
+
+def test_robots_waiting_at_the_operator_stay_there_once_its_map_has_no_frontier():
+    """A ring started with nothing to explore met at once, came back and
+    was started again every few seconds (emporium seed 8: 92 ring changes
+    after the map was complete)."""
+    op = corridor_operator()
+    waiting_pair(op)
+    op.desk.insert_waiting("robot_2")
+    assert op.desk.ring == []
+    assert op.desk.waiting == ["robot_1", "robot_2"]
+    assert op.desk.ring_changes == {}
+    assert "ring_restart" not in [e.kind for e in op.log.drain()]

@@ -15,7 +15,7 @@ from flykites.errors import InputError  # noqa: E402
 from flykites.grid import Grid  # noqa: E402
 from flykites.ros import common, convert_extra  # noqa: E402
 from flykites.ros.monitor_node import MissionMonitor, write_metrics  # noqa: E402
-from flykites.ros.operator_node import call_operator  # noqa: E402
+from flykites.ros.operator_node import call_operator, goal_target  # noqa: E402
 from flykites.ros.robot_node import MapDiff  # noqa: E402
 from flykites.ros.sim_node import StandIn, laser_ranges, plan_for_goal  # noqa: E402
 
@@ -192,6 +192,22 @@ def test_call_operator_dispatches_and_reports_missing_methods():
     assert call_operator(op, "reject_task", 1, "x")[0] is False
     ok, msg = call_operator(op, "reject_task", -1, "x")
     assert not ok and "no such task" in msg
+
+
+def test_an_rviz_goal_sets_the_operators_walk_target():
+    from geometry_msgs.msg import PoseStamped
+
+    from flykites.agents.interface import MissionSetup
+    from flykites.agents.operator import FlyKitesOperator
+
+    setup = MissionSetup((40, 120), 0.1, (0.0, 0.0), ("robot_1",), (1.0, 1.0))
+    op = FlyKitesOperator(setup, Config(), script={})
+    goal = PoseStamped()
+    goal.header.frame_id = "map"
+    goal.pose.position.x, goal.pose.position.y = 7.5, 2.25
+    assert call_operator(op, "set_target", goal_target(goal)) == (True, "")
+    assert op.target == (7.5, 2.25)
+    assert op.state.target == (7.5, 2.25)
 
 
 # --------------------------------------------------------------------------- monitor

@@ -87,6 +87,11 @@ def test_sim_serves_move_base_and_publishes_maps(ros_client, ros_launcher, tmp_p
         rospy.wait_for_service("/operator/move", timeout=30.0)
     except rospy.ROSException:
         pytest.fail("the operator node did not come up:\n" + op.log())
+    # rviz's 2D Nav Goal (config/operator.rviz) reaches the operator node too
+    import rosgraph
+    _, subscribed, _ = rosgraph.Master("/test_nodes_sim").getSystemState()
+    assert any(topic == "/operator/goal" and any(n.endswith("operator_under_test") for n in nodes)
+               for topic, nodes in subscribed), subscribed
     move = rospy.ServiceProxy("/operator/move", fs.MoveOperator)
     reply = move(fs.MoveOperatorRequest(target=target.pose.position))
     assert reply.ok, reply.message

@@ -278,6 +278,13 @@ class TaskDesk(LostRobotWatch, RingTransitions):
         (the messenger stands here, so its plan is the newest there is)."""
         waiting = [n for n in self.waiting if n not in self.busy]
         now = self.op.now
+        if len(self.ring) < 2 and waiting and self._explored():
+            # Not in the paper: with no reachable frontier on the operator's
+            # map a new ring here has nothing to explore; its robots met at
+            # once, came back and were restarted every few seconds (emporium
+            # seed 8: 92 ring changes in 385 s).  They stay waiting here, as
+            # candidates for relay roles.
+            return
         if len(waiting) >= 2 and len(self.ring) < 2 and messenger in waiting:
             # Every robot (but at most one, which comes home by itself once
             # it misses its partners) served tasks: the ring starts again at

@@ -12,6 +12,8 @@ plus:
   ``reject_task(task_id, reason)``, ``set_target((x, y))``) when the operator
   object (or its ``desk``) has it, and answers ``ok=False`` with a message
   otherwise;
+* ``/operator/goal`` (geometry_msgs/PoseStamped, rviz's 2D Nav Goal tool of
+  ``config/operator.rviz``): the same as ``~move`` to the goal's position;
 * ``/operator/flykites/map``: the operator's map M_h, published as soon as it
   changes (checked every step) and at least every ``~map_period_s`` (1 s);
 * ``/flykites/status`` (flykites_msgs/MissionStatus) at 1 Hz: task news and
@@ -34,6 +36,12 @@ def find_method(agent: Any, name: str) -> Optional[Callable]:
         if callable(fn):
             return fn
     return None
+
+
+def goal_target(pose_stamped: Any) -> Tuple[float, float]:
+    """The (x, y) [m, map frame] an rviz 2D Nav Goal asks the operator to walk to."""
+    p = pose_stamped.pose.position
+    return float(p.x), float(p.y)
 
 
 def call_operator(agent: Any, method: str, *args: Any) -> Tuple[bool, str]:
@@ -78,6 +86,14 @@ class OperatorNode(AgentNode):
                           lambda r: self._serve(fs.MoveOperatorResponse, "set_target",
                                                 (float(r.target.x), float(r.target.y)))),
         ]
+        from geometry_msgs.msg import PoseStamped
+        self.goal_sub = rospy.Subscriber(ns + "goal", PoseStamped, self._on_goal, queue_size=1)
+
+    def _on_goal(self, msg) -> None:
+        with self.lock:
+            ok, message = call_operator(self.agent, "set_target", goal_target(msg))
+        if not ok:
+            self.rospy.logwarn("operator goal refused: %s", message)
 
     def _serve(self, response_type, method: str, *args: Any):
         with self.lock:     # never concurrently with a step
@@ -129,4 +145,4 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     rospy.spin()
 
 
-__all__ = ["find_method", "call_operator", "OperatorNode", "main"]
+__all__ = ["find_method", "goal_target", "call_operator", "OperatorNode", "main"]
