@@ -197,3 +197,21 @@ def test_robots_waiting_at_the_operator_stay_there_once_its_map_has_no_frontier(
     assert op.desk.waiting == ["robot_1", "robot_2"]
     assert op.desk.ring_changes == {}
     assert "ring_restart" not in [e.kind for e in op.log.drain()]
+
+
+def test_a_robot_waiting_here_carries_a_walk_once_the_map_has_no_frontier():
+    """The ring is one robot far away; robot_1 and robot_2 wait here.  With
+    a frontier left the walk waits for that ring robot to come as the
+    messenger; with none, no ring starts here again, so a waiting robot
+    carries the walk (soak, cave 55: a flaky chain was re-planned 214 s
+    later when nobody could)."""
+    op = corridor_operator()
+    waiting_pair(op)
+    op.desk.ring = ["robot_3"]
+    op.states["robot_3"] = RobotState("robot_3", (11.0, 1.0), op.now, "spread", (), "", "")
+    assert op.desk._messenger_tells_ring("robot_1", set())
+    assert op.desk._messenger_tells_ring("robot_3", set())      # on the ring
+    op.knowledge.data[1:-1, 100:] = -1
+    op.knowledge.version += 1
+    assert not op.desk._messenger_tells_ring("robot_1", set())
+    assert op.desk._messenger_tells_ring("robot_1", {"robot_3"})    # no ring robot is free to come

@@ -558,8 +558,15 @@ class TaskDesk(LostRobotWatch, RingTransitions):
 
     def _messenger_tells_ring(self, messenger: Optional[str], unfree: Set[str]) -> bool:
         """Whether ``messenger`` can carry a walk of the operator to the
-        fleet: it is on the ring, or no ring robot is free to come."""
-        return messenger in self.ring or not any(r not in unfree for r in self.ring)
+        fleet: it is on the ring, or no ring robot is free to come, or it
+        waits here while the ring, of fewer than two robots, has nothing
+        left to explore (no new ring starts then, :meth:`insert_waiting`;
+        a lone ring robot coming home finds a walked operator by its
+        search, as when the waiting robots used to restart the ring
+        without it: soak, cave 55, a flaky chain re-planned 214 s later)."""
+        if messenger in self.ring or not any(r not in unfree for r in self.ring):
+            return True
+        return messenger in self.waiting and len(self.ring) < 2 and self._explored()
 
     def _walk_if_sooner(self, rec: TaskRecord, messenger: str, roles: Dict[str, RelayAssignment],
                         candidates: Sequence[str], topo: RelayTopology, op_target: Optional[Point],
