@@ -278,12 +278,11 @@ class TaskDesk(LostRobotWatch, RingTransitions):
         (the messenger stands here, so its plan is the newest there is)."""
         waiting = [n for n in self.waiting if n not in self.busy]
         now = self.op.now
-        if len(self.ring) < 2 and waiting and self._explored():
-            # Not in the paper: with no reachable frontier on the operator's
-            # map a new ring here has nothing to explore; its robots met at
-            # once, came back and were restarted every few seconds (emporium
-            # seed 8: 92 ring changes in 385 s).  They stay waiting here, as
-            # candidates for relay roles.
+        if waiting and self._ring_over():
+            # Not in the paper: a new ring here would have nothing to
+            # explore; its robots met at once, came back and were restarted
+            # every few seconds (emporium seed 8: 92 ring changes in 385 s).
+            # They stay waiting here, as candidates for relay roles.
             return
         if len(waiting) >= 2 and len(self.ring) < 2 and messenger in waiting:
             # Every robot (but at most one, which comes home by itself once
@@ -566,7 +565,13 @@ class TaskDesk(LostRobotWatch, RingTransitions):
         without it: soak, cave 55, a flaky chain re-planned 214 s later)."""
         if messenger in self.ring or not any(r not in unfree for r in self.ring):
             return True
-        return messenger in self.waiting and len(self.ring) < 2 and self._explored()
+        return messenger in self.waiting and self._ring_over()
+
+    def _ring_over(self) -> bool:
+        """The ring has fewer than two robots and the operator's map no
+        reachable frontier: no ring starts at the operator any more (not in
+        the paper; :meth:`insert_waiting`, :meth:`_messenger_tells_ring`)."""
+        return len(self.ring) < 2 and self._explored()
 
     def _walk_if_sooner(self, rec: TaskRecord, messenger: str, roles: Dict[str, RelayAssignment],
                         candidates: Sequence[str], topo: RelayTopology, op_target: Optional[Point],

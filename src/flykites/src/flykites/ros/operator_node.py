@@ -89,15 +89,17 @@ class OperatorNode(AgentNode):
         from geometry_msgs.msg import PoseStamped
         self.goal_sub = rospy.Subscriber(ns + "goal", PoseStamped, self._on_goal, queue_size=1)
 
+    def _call(self, method: str, *args: Any) -> Tuple[bool, str]:
+        with self.lock:     # never concurrently with a step
+            return call_operator(self.agent, method, *args)
+
     def _on_goal(self, msg) -> None:
-        with self.lock:
-            ok, message = call_operator(self.agent, "set_target", goal_target(msg))
+        ok, message = self._call("set_target", goal_target(msg))
         if not ok:
             self.rospy.logwarn("operator goal refused: %s", message)
 
     def _serve(self, response_type, method: str, *args: Any):
-        with self.lock:     # never concurrently with a step
-            ok, message = call_operator(self.agent, method, *args)
+        ok, message = self._call(method, *args)
         return response_type(ok=ok, message=message)
 
     def after_step(self, now: float) -> None:
