@@ -194,6 +194,22 @@ def test_call_operator_dispatches_and_reports_missing_methods():
     assert not ok and "no such task" in msg
 
 
+def test_the_reject_service_call_reaches_the_real_operator_with_its_reason():
+    """The RejectTask service passes (task_id, reason): the operator agent itself
+    (not only the desk behind it) takes both, and the reason is kept."""
+    from flykites.agents.interface import MissionSetup
+    from flykites.agents.operator import FlyKitesOperator
+    from flykites.agents.packets import TaskNews
+
+    setup = MissionSetup((40, 120), 0.1, (0.0, 0.0), ("robot_1",), (1.0, 1.0))
+    op = FlyKitesOperator(setup, Config(), script={})
+    op.desk.on_news(TaskNews(4, (3.0, 2.0), "robot_1", 1.0, "discovered", stamp_s=0.0))
+    assert call_operator(op, "reject_task", 4, "the door is welded shut") == (True, "")
+    assert op.unservable_reason(4) == "the door is welded shut"
+    assert call_operator(op, "reject_task", 4, "again")[0] is False      # already closed
+    assert call_operator(op, "reject_task", 9, "unknown")[0] is False
+
+
 def test_an_rviz_goal_sets_the_operators_walk_target():
     from geometry_msgs.msg import PoseStamped
 

@@ -218,8 +218,8 @@ class FlyKitesOperator:
     def declare_done(self, task_id: int) -> bool:
         return self.desk.declare_done(task_id)
 
-    def reject_task(self, task_id: int) -> bool:
-        return self.desk.reject_task(task_id)
+    def reject_task(self, task_id: int, reason: str = "rejected by the operator") -> bool:
+        return self.desk.reject_task(task_id, reason)
 
     def unservable_reason(self, task_id: int) -> Optional[str]:
         return self.desk.unservable_reason(task_id)
