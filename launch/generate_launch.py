@@ -81,11 +81,12 @@ def stage(n: int = 8) -> str:
     out: List[str] = [HEADER, """<!-- FlyKites on the original stack: stage_ros, one slam_gmapping and one move_base
      per robot (namespaces robot_1..robot_%d), the FlyKites radio, robot, operator and
      monitor nodes. Needs stage_ros, gmapping and the navigation stack (not in Debian).
-     Stage names its robots robot_0..robot_%d: they are remapped to robot_1..robot_%d.
+     stageros -u names each robot's topics and tf frames after its model in the world
+     file (robot_1..robot_%d); only its ground truth is remapped, to <robot>/ground_truth.
      The operator (not a Stage model) is a flykites_sim body on Stage's clock. Each
      gmapping map lives in its own frame robot_<i>/map placed at the robot's start. -->
 <launch>
-""" % (n, n - 1, n)]
+""" % (n, n)]
     out.append('  <arg name="world" default="$(dirname)/../worlds/cave.world"/>\n'
                '  <arg name="tasks" default="$(dirname)/../worlds/cave.tasks.yaml"/>\n'
                '  <arg name="seed" default="0"/>\n'
@@ -96,22 +97,22 @@ def stage(n: int = 8) -> str:
     out.append('  <param name="/use_sim_time" value="true"/>\n'
                '  <param name="/flykites_config" value="$(arg config)"/>\n'
                '  <rosparam file="$(arg config)" command="load"/>\n\n')
-    out.append('  <node pkg="stage_ros" type="stageros" name="stageros" args="$(arg world)">\n')
+    # Without -u stageros numbers robots from 0 in its topic and frame names, and
+    # frame ids cannot be remapped: gmapping would get robot_0's scans as robot_1's.
+    out.append('  <node pkg="stage_ros" type="stageros" name="stageros" args="-u $(arg world)">\n')
     for i in range(1, n + 1):
-        for topic in ("base_scan", "odom", "cmd_vel"):
-            out.append('    <remap from="/robot_%d/%s" to="/robot_%d/%s"/>\n' % (i - 1, topic, i, topic))
         out.append('    <remap from="/robot_%d/base_pose_ground_truth" to="/robot_%d/ground_truth"/>\n'
-                   % (i - 1, i))
+                   % (i, i))
     out.append("  </node>\n\n")
     out.append('  <node pkg="flykites" type="flykites_sim" name="flykites_sim" output="screen">\n'
                '    <param name="world" value="$(arg world)"/> <param name="robots" value="0"/>\n'
+               '    <param name="external_robots" value="%d"/> <param name="seed" value="$(arg seed)"/>\n'
                '    <param name="tasks" value="$(arg tasks)"/> <param name="publish_clock" value="false"/>\n'
                '    <param name="config" value="$(arg config)"/>\n'
                '  </node>\n'
                '  <node pkg="flykites" type="flykites_radio" name="flykites_radio">\n'
-               '    <param name="agents" value="%s"/> <param name="range_m" value="5.0"/>\n'
-               '    <param name="neighbours_rate_hz" value="2.0"/>\n'
-               '  </node>\n\n' % agents_list(n))
+               '    <param name="agents" value="%s"/> <param name="neighbours_rate_hz" value="2.0"/>\n'
+               '  </node>\n\n' % (n, agents_list(n)))
     starts = ["2.55 2.55", "2.55 2.05", "2.05 2.55", "3.05 2.55", "2.55 3.05", "2.05 2.05", "3.05 2.05",
               "2.05 3.05"]
     for i in range(1, n + 1):
@@ -147,12 +148,14 @@ def stage(n: int = 8) -> str:
     out.append('  <group ns="operator">\n'
                '    <node pkg="flykites" type="flykites_operator" name="flykites_operator" output="log">\n'
                '      <param name="robots" value="%d"/> <param name="seed" value="$(arg seed)"/>\n'
-               '      <param name="config" value="$(arg config)"/>\n'
+               '      <param name="config" value="$(arg config)"/> <param name="tasks" value="$(arg tasks)"/>\n'
                '    </node>\n'
                '  </group>\n'
                '  <node pkg="flykites" type="flykites_monitor" name="flykites_monitor" output="screen">\n'
                '    <param name="robots" value="%d"/> <param name="out" value="$(arg out)"/>\n'
-               '    <param name="config" value="$(arg config)"/> <param name="world_name" value="cave"/>\n'
+               '    <param name="config" value="$(arg config)"/> <param name="seed" value="$(arg seed)"/>\n'
+               '    <param name="tasks" value="$(arg tasks)"/>\n'
+               '    <param name="world_name" value="$(eval arg(\'world\').split(\'/\')[-1].rsplit(\'.\', 1)[0])"/>\n'
                '  </node>\n'
                '  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"\n'
                '        args="-d $(dirname)/../config/operator.rviz"/>\n'

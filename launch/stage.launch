@@ -2,7 +2,8 @@
 <!-- FlyKites on the original stack: stage_ros, one slam_gmapping and one move_base
      per robot (namespaces robot_1..robot_8), the FlyKites radio, robot, operator and
      monitor nodes. Needs stage_ros, gmapping and the navigation stack (not in Debian).
-     Stage names its robots robot_0..robot_7: they are remapped to robot_1..robot_8.
+     stageros -u names each robot's topics and tf frames after its model in the world
+     file (robot_1..robot_8); only its ground truth is remapped, to <robot>/ground_truth.
      The operator (not a Stage model) is a flykites_sim body on Stage's clock. Each
      gmapping map lives in its own frame robot_<i>/map placed at the robot's start. -->
 <launch>
@@ -18,49 +19,25 @@
   <param name="/flykites_config" value="$(arg config)"/>
   <rosparam file="$(arg config)" command="load"/>
 
-  <node pkg="stage_ros" type="stageros" name="stageros" args="$(arg world)">
-    <remap from="/robot_0/base_scan" to="/robot_1/base_scan"/>
-    <remap from="/robot_0/odom" to="/robot_1/odom"/>
-    <remap from="/robot_0/cmd_vel" to="/robot_1/cmd_vel"/>
-    <remap from="/robot_0/base_pose_ground_truth" to="/robot_1/ground_truth"/>
-    <remap from="/robot_1/base_scan" to="/robot_2/base_scan"/>
-    <remap from="/robot_1/odom" to="/robot_2/odom"/>
-    <remap from="/robot_1/cmd_vel" to="/robot_2/cmd_vel"/>
-    <remap from="/robot_1/base_pose_ground_truth" to="/robot_2/ground_truth"/>
-    <remap from="/robot_2/base_scan" to="/robot_3/base_scan"/>
-    <remap from="/robot_2/odom" to="/robot_3/odom"/>
-    <remap from="/robot_2/cmd_vel" to="/robot_3/cmd_vel"/>
-    <remap from="/robot_2/base_pose_ground_truth" to="/robot_3/ground_truth"/>
-    <remap from="/robot_3/base_scan" to="/robot_4/base_scan"/>
-    <remap from="/robot_3/odom" to="/robot_4/odom"/>
-    <remap from="/robot_3/cmd_vel" to="/robot_4/cmd_vel"/>
-    <remap from="/robot_3/base_pose_ground_truth" to="/robot_4/ground_truth"/>
-    <remap from="/robot_4/base_scan" to="/robot_5/base_scan"/>
-    <remap from="/robot_4/odom" to="/robot_5/odom"/>
-    <remap from="/robot_4/cmd_vel" to="/robot_5/cmd_vel"/>
-    <remap from="/robot_4/base_pose_ground_truth" to="/robot_5/ground_truth"/>
-    <remap from="/robot_5/base_scan" to="/robot_6/base_scan"/>
-    <remap from="/robot_5/odom" to="/robot_6/odom"/>
-    <remap from="/robot_5/cmd_vel" to="/robot_6/cmd_vel"/>
-    <remap from="/robot_5/base_pose_ground_truth" to="/robot_6/ground_truth"/>
-    <remap from="/robot_6/base_scan" to="/robot_7/base_scan"/>
-    <remap from="/robot_6/odom" to="/robot_7/odom"/>
-    <remap from="/robot_6/cmd_vel" to="/robot_7/cmd_vel"/>
-    <remap from="/robot_6/base_pose_ground_truth" to="/robot_7/ground_truth"/>
-    <remap from="/robot_7/base_scan" to="/robot_8/base_scan"/>
-    <remap from="/robot_7/odom" to="/robot_8/odom"/>
-    <remap from="/robot_7/cmd_vel" to="/robot_8/cmd_vel"/>
-    <remap from="/robot_7/base_pose_ground_truth" to="/robot_8/ground_truth"/>
+  <node pkg="stage_ros" type="stageros" name="stageros" args="-u $(arg world)">
+    <remap from="/robot_1/base_pose_ground_truth" to="/robot_1/ground_truth"/>
+    <remap from="/robot_2/base_pose_ground_truth" to="/robot_2/ground_truth"/>
+    <remap from="/robot_3/base_pose_ground_truth" to="/robot_3/ground_truth"/>
+    <remap from="/robot_4/base_pose_ground_truth" to="/robot_4/ground_truth"/>
+    <remap from="/robot_5/base_pose_ground_truth" to="/robot_5/ground_truth"/>
+    <remap from="/robot_6/base_pose_ground_truth" to="/robot_6/ground_truth"/>
+    <remap from="/robot_7/base_pose_ground_truth" to="/robot_7/ground_truth"/>
+    <remap from="/robot_8/base_pose_ground_truth" to="/robot_8/ground_truth"/>
   </node>
 
   <node pkg="flykites" type="flykites_sim" name="flykites_sim" output="screen">
     <param name="world" value="$(arg world)"/> <param name="robots" value="0"/>
+    <param name="external_robots" value="8"/> <param name="seed" value="$(arg seed)"/>
     <param name="tasks" value="$(arg tasks)"/> <param name="publish_clock" value="false"/>
     <param name="config" value="$(arg config)"/>
   </node>
   <node pkg="flykites" type="flykites_radio" name="flykites_radio">
-    <param name="agents" value="robot_1,robot_2,robot_3,robot_4,robot_5,robot_6,robot_7,robot_8,operator"/> <param name="range_m" value="5.0"/>
-    <param name="neighbours_rate_hz" value="2.0"/>
+    <param name="agents" value="robot_1,robot_2,robot_3,robot_4,robot_5,robot_6,robot_7,robot_8,operator"/> <param name="neighbours_rate_hz" value="2.0"/>
   </node>
 
   <group ns="robot_1">
@@ -298,12 +275,14 @@
   <group ns="operator">
     <node pkg="flykites" type="flykites_operator" name="flykites_operator" output="log">
       <param name="robots" value="8"/> <param name="seed" value="$(arg seed)"/>
-      <param name="config" value="$(arg config)"/>
+      <param name="config" value="$(arg config)"/> <param name="tasks" value="$(arg tasks)"/>
     </node>
   </group>
   <node pkg="flykites" type="flykites_monitor" name="flykites_monitor" output="screen">
     <param name="robots" value="8"/> <param name="out" value="$(arg out)"/>
-    <param name="config" value="$(arg config)"/> <param name="world_name" value="cave"/>
+    <param name="config" value="$(arg config)"/> <param name="seed" value="$(arg seed)"/>
+    <param name="tasks" value="$(arg tasks)"/>
+    <param name="world_name" value="$(eval arg('world').split('/')[-1].rsplit('.', 1)[0])"/>
   </node>
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
         args="-d $(dirname)/../config/operator.rviz"/>

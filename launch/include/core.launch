@@ -11,7 +11,7 @@
   <arg name="config" default="$(dirname)/../../config/flykites.yaml"/>
   <arg name="image_resolution" default="0.1"/>
   <arg name="out" default=""/>
-  <arg name="events_out" default="" doc="JSON list of every agent event, written by the monitor"/>
+  <arg name="events_out" default="" doc="agent events written by the monitor, one JSON object per line ('' = none)"/>
   <arg name="lockstep" default="true" doc="the clock waits for every agent's step (rate = upper bound)"/>
   <arg name="shutdown_on_done" default="false"/>
   <arg name="time_limit_s" default="6000"/>
@@ -43,7 +43,6 @@
 
   <node pkg="flykites" type="flykites_radio" name="flykites_radio" output="log">
     <param name="agents" value="$(arg agents)"/>
-    <param name="range_m" value="5.0"/>
     <param name="neighbours_rate_hz" value="2.0"/>
   </node>
 

@@ -103,3 +103,49 @@ def test_sim_serves_move_base_and_publishes_maps(ros_client, ros_launcher, tmp_p
         assert not reply.ok and "confirm_task" in reply.message
     for s in subs:
         s.unregister()
+
+
+def test_sim_binds_tasks_to_robots_another_simulator_moves(ros_client, ros_launcher, tmp_path):
+    """stage.launch: Stage moves the robots, flykites_sim only binds each task to the
+    first robot whose true pose (``<robot>/ground_truth``) sees it (eq. 2)."""
+    from nav_msgs.msg import Odometry
+
+    import flykites_msgs.msg as fm
+
+    rospy = ros_client
+    png = rooms_png(tmp_path)
+    tasks = tmp_path / "rooms.tasks.yaml"
+    tasks.write_text("tasks:\n  - {id: 7, location: [16.0, 3.0], priority: 1, duration_s: 30}\n")
+    sim = ros_launcher.node("flykites_sim", "__name:=sim_external", "_world:=%s" % png, "_robots:=0",
+                            "_external_robots:=2", "_tasks:=%s" % tasks, "_rate:=20.0",
+                            "_wait_for_agents:=false", "_lockstep:=false", "_scan_beams:=0")
+    found = {n: Latest() for n in ("robot_1", "robot_2")}
+    subs = [rospy.Subscriber("/%s/detections" % n, fm.TaskDetection, found[n]) for n in found]
+    poses = {n: rospy.Publisher("/%s/ground_truth" % n, Odometry, queue_size=1, latch=True) for n in found}
+
+    def place(name, x, y):
+        odom = Odometry()
+        odom.header.frame_id = "map"
+        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+        odom.pose.pose.orientation.w = 1.0
+        poses[name].publish(odom)
+
+    wait = ros_launcher.wait_for
+    assert wait(lambda: all(p.get_num_connections() > 0 for p in poses.values())
+                and all(s.get_num_connections() > 0 for s in subs), timeout_s=30.0), sim.log()
+    place("robot_1", 4.0, 3.0)           # room A: the task in room B is out of sight
+    place("robot_2", 4.5, 3.0)
+    wait(lambda: False, timeout_s=1.0)   # 20 steps of the node's clock
+    assert found["robot_1"].count == 0 and found["robot_2"].count == 0
+    place("robot_2", 14.0, 3.0)          # in room B, 2 m from the task
+    assert wait(lambda: found["robot_2"].count > 0, timeout_s=20.0), sim.log()
+    msg = found["robot_2"].msg
+    assert (msg.task_id, msg.robot) == (7, "robot_2")
+    assert (msg.location.x, msg.location.y) == pytest.approx((16.0, 3.0))
+    place("robot_1", 14.5, 3.0)          # a later robot does not take it again
+    wait(lambda: False, timeout_s=1.0)
+    assert found["robot_1"].count == 0 and found["robot_2"].count == 1
+    for s in subs:
+        s.unregister()
+    for p in poses.values():
+        p.unregister()

@@ -242,3 +242,40 @@ def test_publish_goes_quiet_at_shutdown_but_not_before():
     fake.down = False
     with pytest.raises(_FakeRospy.ROSException):
         node._publish(Broken(fake), "d")      # a fault while running still surfaces
+
+
+class _ParamRospy:
+    """A rospy stand-in for the radio's entry point: parameters only."""
+
+    def __init__(self, params):
+        self.params = params
+
+    def init_node(self, *args, **kwargs):
+        pass
+
+    def get_param(self, name, default=None):
+        return self.params.get(name, default)
+
+    def spin(self):
+        pass
+
+
+@pytest.mark.parametrize("params, expected", [
+    ({}, 3.5),                                    # the mission config's link range
+    ({"~range_m": 7.0}, 7.0),                     # an explicit override wins
+])
+def test_the_radio_takes_its_range_from_the_mission_config(monkeypatch, tmp_path, params, expected):
+    """The agents plan with config.link_range_m and the monitor checks Def. 2 with
+    it: the radio node must use the same range unless told otherwise."""
+    import sys
+
+    from flykites.ros import radio_node
+
+    cfg = tmp_path / "short_links.yaml"
+    cfg.write_text("flykites:\n  link_range_m: 3.5\n")
+    made = []
+    monkeypatch.setitem(sys.modules, "rospy", _ParamRospy(dict(params, **{"~agents": "robot_1,operator",
+                                                                          "~config": str(cfg)})))
+    monkeypatch.setattr(radio_node, "RadioNode", lambda agents, range_m, *rest: made.append((agents, range_m)))
+    radio_node.main([])
+    assert made == [(["robot_1", "operator"], expected)]

@@ -76,12 +76,45 @@ def test_stage_launch_wires_one_gmapping_and_move_base_per_robot():
     for kind in ("slam_gmapping", "move_base"):
         spaces = sorted(n.namespace.strip("/") for n in cfg.nodes if n.type == kind)
         assert spaces == sorted("robot_%d" % i for i in range(1, 9))
-    stage = [n for n in cfg.nodes if n.type == "stageros"][0]
-    remaps = dict(stage.remap_args)
-    assert remaps["/robot_0/base_pose_ground_truth"] == "/robot_1/ground_truth"
-    assert remaps["/robot_7/cmd_vel"] == "/robot_8/cmd_vel"
     assert cfg.params["/robot_3/move_base/global_costmap/robot_base_frame"].value == "robot_3/base_link"
     assert cfg.params["/robot_3/slam_gmapping/delta"].value == pytest.approx(0.1)
+
+
+def test_stage_names_its_frames_as_gmapping_move_base_and_the_robots_expect():
+    """stageros names topics and tf frames /robot_<k>/... with k counted from 0,
+    unless -u names them after the world's models.  Frame ids cannot be remapped,
+    so the launch must use -u with models named robot_1..robot_8 in the world:
+    then robot_i's scans, odom and base_link are the frames its gmapping and
+    move_base are given."""
+    cfg = load(LAUNCH / "stage.launch")
+    stage = [n for n in cfg.nodes if n.type == "stageros"][0]
+    args = stage.args.split()
+    assert "-u" in args[:-1]
+    world = Path(args[-1]).read_text()
+    robot_model = re.search(r"^define\s+(\w+)\s+position\b", world, re.M).group(1)
+    names = re.findall(r"^%s\s*\(\s*name\s+\"([^\"]+)\"" % robot_model, world, re.M)
+    assert names == ["robot_%d" % i for i in range(1, 9)]
+    # only the ground truth is renamed (for the radio and the monitor), index for index
+    assert dict(stage.remap_args) == {"/robot_%d/base_pose_ground_truth" % i: "/robot_%d/ground_truth" % i
+                                      for i in range(1, 9)}
+    for i in range(1, 9):
+        ns = "/robot_%d/" % i
+        assert cfg.params[ns + "slam_gmapping/base_frame"].value == "robot_%d/base_link" % i
+        assert cfg.params[ns + "slam_gmapping/odom_frame"].value == "robot_%d/odom" % i
+        assert cfg.params[ns + "move_base/local_costmap/global_frame"].value == "robot_%d/odom" % i
+
+
+def test_stage_launch_detects_tasks_and_gives_the_task_file_to_operator_and_monitor():
+    """Stage has no tasks: flykites_sim binds them to the Stage robots from their
+    ground truth, and the operator and the monitor read the same task file."""
+    cfg = load(LAUNCH / "stage.launch", "world:=%s" % (REPO / "worlds" / "emporium.world"),
+               "tasks:=%s" % (REPO / "worlds" / "emporium.tasks.yaml"))
+    assert cfg.params["/flykites_sim/robots"].value == 0
+    assert cfg.params["/flykites_sim/external_robots"].value == 8
+    for name in ("/flykites_sim/tasks", "/operator/flykites_operator/tasks", "/flykites_monitor/tasks"):
+        assert cfg.params[name].value.endswith("emporium.tasks.yaml"), name
+    assert cfg.params["/flykites_monitor/world_name"].value == "emporium"
+    assert "/flykites_radio/range_m" not in cfg.params      # the radio reads the config's link range
 
 
 def test_generated_files_are_up_to_date(tmp_path):

@@ -10,7 +10,8 @@ Topics, for every agent name ``<n>`` in the private parameter ``~agents``
 
 The link model is built from the latched true map on ``~map_topic`` (default
 ``/world/map``) by ``~link_model`` (``"module:callable"``, default
-``flykites.comm:LineOfSightModel``) called as ``factory(truth_grid, range_m)``;
+``flykites.comm:LineOfSightModel``) called as ``factory(truth_grid, range_m)``
+(``~range_m``, default the mission config's ``link_range_m``);
 it must offer ``linked(a_xy, b_xy) -> bool``.  Until the map arrives nothing
 is delivered and no neighbours are published.  A packet is routed when it is
 received, with the positions known at that moment; there is no
@@ -175,12 +176,17 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
 
     import rospy
 
+    from .common import config_param
+
     rospy.init_node("radio", argv=list(sys.argv if argv is None else argv))
     agents = rospy.get_param("~agents")
     if isinstance(agents, str):
         agents = [a.strip() for a in agents.split(",") if a.strip()]
     factory = load_factory(rospy.get_param("~link_model", "flykites.comm:LineOfSightModel"))
-    RadioNode(agents, rospy.get_param("~range_m", 5.0), factory,
+    # The mission's link range unless overridden: the agents plan with it and
+    # the monitor checks Def. 2 with it, so the radio must not differ.
+    range_m = float(rospy.get_param("~range_m", config_param(rospy).link_range_m))
+    RadioNode(agents, range_m, factory,
               rospy.get_param("~neighbours_rate_hz", 2.0), rospy.get_param("~map_topic", "/world/map"))
     rospy.spin()
 

@@ -16,6 +16,9 @@ Topics, for every robot ``robot_<i>`` (and the operator where marked *):
 * ``ground_truth`` * (nav_msgs/Odometry, frame ``map``) for the radio and the monitor;
 * ``base_scan`` (sensor_msgs/LaserScan) ray-cast on the truth;
 * ``detections`` (flykites_msgs/TaskDetection) when the robot first sees a task;
+  also for the ``~external_robots`` that another simulator moves (Stage): their
+  poses come from their ``ground_truth`` (nav_msgs/Odometry, frame ``map``) and
+  this node only binds tasks to them;
 * ``move_base`` * (move_base_msgs/MoveBaseAction server): the body follows the
   path last published on ``flykites/plan`` (nav_msgs/Path) when it ends at the
   goal, else a path planned on the robot's own map (the operator: on the
@@ -25,7 +28,8 @@ Plus ``/world/map`` (the truth, latched) and ``/world/start`` (the deployment
 point, latched geometry_msgs/PointStamped).
 
 Parameters: ``~world`` (path, any format of :func:`flykites.world.model.load_world`),
-``~robots``, ``~tasks`` (optional task file), ``~seed``, ``~rate`` (default 10),
+``~robots``, ``~external_robots`` (0; robots ``robot_<robots+1>`` on, moved by
+another simulator), ``~tasks`` (optional task file), ``~seed``, ``~rate`` (default 10),
 ``~scan_beams`` (360; 0 = no LaserScan), ``~time_limit_s`` (sim seconds, default
 the config's), ``~wait_for_agents`` (true: hold the clock at 0 until every
 agent and the radio listen), ``~wait_timeout_s`` (wall, 120), ``~publish_clock``
@@ -185,8 +189,13 @@ class StandIn:
         return scanned
 
     def _detect(self, name: str, body: Body) -> List[TaskDetection]:
-        """First robot to see a task's location gets it (eq. 2), as in the engine."""
-        return claim_sightings(self.truth, name, body.xy, self.tasks, self.task_owner,
+        return self.sightings(name, body.xy)
+
+    def sightings(self, name: str, xy: Point) -> List[TaskDetection]:
+        """The tasks robot ``name`` at ``xy`` (m, map frame) is first to see: the
+        first robot to see a task's location gets it (eq. 2), as in the engine.
+        Also called for robots another simulator moves (their true poses)."""
+        return claim_sightings(self.truth, name, xy, self.tasks, self.task_owner,
                                self.config.task_visibility_m)
 
     def scan_of(self, name: str, n_beams: int) -> np.ndarray:
@@ -202,7 +211,8 @@ class SimNode:
 
     def __init__(self, rospy, world, config: Config, robots: Sequence[str],
                  tasks: Sequence[Tuple[int, Point]], rate: float, scan_beams: int = 360,
-                 with_operator: bool = True, publish_clock: bool = True, seed: int = 0) -> None:
+                 with_operator: bool = True, publish_clock: bool = True, seed: int = 0,
+                 external: Sequence[str] = ()) -> None:
         import actionlib
         import tf2_ros
         from geometry_msgs.msg import PointStamped, TransformStamped
@@ -248,8 +258,13 @@ class SimNode:
                         for n in self.robots}
         self.laser_pub = {n: rospy.Publisher("/%s/base_scan" % n, LaserScan, queue_size=2)
                           for n in self.robots} if self.scan_beams > 0 else {}
+        self.external = [n for n in external if n not in self.names]
         self.det_pub = {n: rospy.Publisher("/%s/detections" % n, fm.TaskDetection, queue_size=10)
-                        for n in self.robots}
+                        for n in self.robots + self.external}
+        # Robots of another simulator: their latest true (x, y), for the sightings only.
+        self.external_xy: Dict[str, Optional[Point]] = {n: None for n in self.external}
+        self.external_subs = [rospy.Subscriber("/%s/ground_truth" % n, Odometry, self._on_external_pose,
+                                               callback_args=n, queue_size=5) for n in self.external]
         self.tf = tf2_ros.TransformBroadcaster()
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
         self.static_tf.sendTransform([self._transform(0.0, "map", "%s/odom" % n, 0.0, 0.0, 0.0)
@@ -300,6 +315,10 @@ class SimNode:
             self.rospy.logwarn("flykites_sim: t=%.1f s: no step from %s within %.1f s", t, ", ".join(late),
                                timeout_s)
         return ok
+    def _on_external_pose(self, msg, name: str) -> None:
+        p = msg.pose.pose.position
+        self.external_xy[name] = (float(p.x), float(p.y))
+
     def _on_plan(self, msg, name: str) -> None:
         from .convert_extra import path_from_msg
         self.plans[name] = path_from_msg(msg)
@@ -357,11 +376,10 @@ class SimNode:
         truth = self.world.truth
         for n, found in scanned.items():
             self.map_pub[n].publish(self._grid_msg(self.core.maps[n], truth.resolution, truth.origin, now))
-            for det in found:
-                self.det_pub[n].publish(self._detection_msg(header=self._make_header(now, "map"),
-                                                            task_id=int(det.task_id),
-                                                            location=self._point_to_msg(det.location),
-                                                            robot=n))
+            self._publish_detections(n, found, now)
+        for n, xy in list(self.external_xy.items()):
+            if xy is not None:
+                self._publish_detections(n, self.core.sightings(n, xy), now)
         transforms = []
         for n in self.names:
             b = self.core.bodies[n]
@@ -379,6 +397,13 @@ class SimNode:
             msg.scan_time = float(self.config.dt_s)
             msg.ranges = self.core.scan_of(n, self.scan_beams).tolist()
             pub.publish(msg)
+
+    def _publish_detections(self, name: str, found: Sequence[TaskDetection], now: float) -> None:
+        for det in found:
+            self.det_pub[name].publish(self._detection_msg(header=self._make_header(now, "map"),
+                                                           task_id=int(det.task_id),
+                                                           location=self._point_to_msg(det.location),
+                                                           robot=name))
 
     def wait_for_agents(self, timeout_s: float) -> bool:
         """Hold the clock at 0 until every agent's node listens to its odometry and the
@@ -451,12 +476,13 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     world = load_world(rospy.get_param("~world"), resolution=config.resolution_m,
                        image_resolution=float(image_res) if image_res not in (None, "") else None)
     robots = robot_names(rospy.get_param("~robots", 8))
+    external = robot_names(len(robots) + int(rospy.get_param("~external_robots", 0)))[len(robots):]
     tasks_path = rospy.get_param("~tasks", "")
     tasks = [(t.id, t.location) for t in load_tasks(tasks_path, world)] if tasks_path else []
     publish_clock = bool(rospy.get_param("~publish_clock", True))
     node = SimNode(rospy, world, config, robots, tasks, float(rospy.get_param("~rate", 10.0)),
                    int(rospy.get_param("~scan_beams", 360)), bool(rospy.get_param("~operator", True)),
-                   publish_clock, int(rospy.get_param("~seed", 0)))
+                   publish_clock, int(rospy.get_param("~seed", 0)), external)
     limit = float(rospy.get_param("~time_limit_s", config.time_limit_s))
     if publish_clock:
         if rospy.get_param("~wait_for_agents", True):
