@@ -56,6 +56,8 @@ def test_save_load_round_trip(tmp_path: Path):
     (GOOD.replace("id: 7", "id: seven"), 3, "id"),                           # wrong type
     (GOOD.replace("id: 7", "id: 1.5"), 3, "id"),
     (GOOD.replace("id: 7", "id: true"), 3, "id"),
+    (GOOD.replace("id: 7", "id: -1"), 3, "id"),                              # -1 means "no task"
+    (GOOD.replace("id: 7", "id: 2147483648"), 3, "id"),                      # beyond the messages' int32
     (GOOD.replace("duration_s: 30", "duration_s: -30"), 6, "duration_s"),    # negative duration
     (GOOD.replace("duration_s: 30", "duration_s: 0"), 6, "duration_s"),
     (GOOD.replace("priority: 2,", "priority: 0,"), 2, "priority"),

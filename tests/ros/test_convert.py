@@ -40,9 +40,10 @@ RELAY_EVENT = PlanEvent("relay", "operator", (0.1, 0.2), 33.3, task_id=4)
 STATE = RobotState("robot_1", (1.5, 2.5), 10.0, "messenger", plan=(EVENT, RELAY_EVENT),
                    pred="robot_3", succ="robot_2")
 NEWS = TaskNews(7, (4.0, 5.0), "robot_2", 0.75, status="confirmed", duration_s=30.0,
-                discovered_s=12.0, received_s=40.0, confirmed_s=52.5, stamp_s=52.5, reason="ok")
+                discovered_s=12.0, received_s=40.0, confirmed_s=52.5, done_s=70.0, stamp_s=52.5, reason="ok")
 OPERATOR = OperatorState((0.0, 0.5), (6.0, 7.0), 99.0)
-RELAY = RelayAssignment(7, "robot_3", (2.0, 3.0), 1, chain=("robot_2", "robot_3", "robot_1"), stamp_s=60.0)
+RELAY = RelayAssignment(7, "robot_3", (2.0, 3.0), 1, chain=("robot_2", "robot_3", "robot_1"), stamp_s=60.0,
+                        wait_since_s=45.0)
 AGREEMENT = MeetingAgreement("robot_1", "robot_2", EVENT, partner_goals=((1.0, 2.0), (3.0, -4.0)),
                              messenger="robot_2", return_event=PlanEvent("return", "operator", (0.0, 0.0), 200.0))
 RING = RingChange("robot_3", 61.0, pred="robot_4", succ="-", drop_partner="robot_2",
@@ -94,6 +95,60 @@ def test_message_fields_match_dataclass_fields():
         assert hasattr(fm, cls.__name__), "no flykites_msgs/%s" % cls.__name__
         assert list(getattr(fm, cls.__name__).__slots__) == names, cls.__name__
         assert cls in convert._TO_MSG and "flykites_msgs/" + cls.__name__ in convert._FROM_MSG, cls.__name__
+
+
+def _ros_type(hint) -> str:
+    """The message field type that mirrors a dataclass field annotation."""
+    import dataclasses
+    import typing
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if hint is np.ndarray:
+        return "nav_msgs/OccupancyGrid"
+    if dataclasses.is_dataclass(hint):
+        return "flykites_msgs/" + hint.__name__
+    if origin is typing.Union:                       # Optional[X]: a list of 0 or 1
+        inner = [a for a in args if a is not type(None)]
+        return _ros_type(inner[0]) + "[]"
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+        return _ros_type(args[0]) + "[]"
+    if origin is tuple and args == (float, float):
+        return "geometry_msgs/Point"
+    if origin is tuple and args == (str, float):
+        return "flykites_msgs/NamedTime"
+    return {str: "string", float: "float64", int: "int32", bool: "bool"}[hint]
+
+
+def test_message_field_types_match_dataclass_annotations():
+    """One to one includes the types: an int field is int32, a float float64, a
+    point geometry_msgs/Point, a tuple an array, an Optional a list of 0 or 1."""
+    import dataclasses
+    import typing
+    for cls in [v for v in vars(packets).values()
+                if isinstance(v, type) and dataclasses.is_dataclass(v) and v.__module__ == packets.__name__]:
+        msg = getattr(fm, cls.__name__)
+        hints = typing.get_type_hints(cls)
+        for name, ros in zip(msg.__slots__, msg._slot_types):
+            assert ros == _ros_type(hints[name]), "%s.%s: %s vs %s" % (cls.__name__, name, ros, hints[name])
+
+
+def test_round_trip_fixtures_set_every_field_away_from_its_default():
+    """A field the conversion dropped would come back as its default: the round
+    trips only catch that when some fixture sets the field to something else."""
+    import dataclasses
+    bodies = [EVENT, RELAY_EVENT, STATE, NEWS, OPERATOR, RELAY, AGREEMENT, RING, PING, NOTICE, full_exchange()]
+    for cls in {type(b) for b in bodies}:
+        for f in dataclasses.fields(cls):
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                continue
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            assert any(not _same(getattr(b, f.name), default) for b in bodies if type(b) is cls), \
+                "%s.%s is never set in the fixtures" % (cls.__name__, f.name)
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b)
+    return a == b
 
 
 def test_radio_packet_has_one_slot_per_non_blob_body():

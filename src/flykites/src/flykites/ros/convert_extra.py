@@ -7,7 +7,7 @@
   serialised straight from the int8 array instead of through a Python list,
   which is what makes whole 650 x 570 maps at several hertz affordable.
 
-Only this module and the node modules import rospy-side message classes.
+Only the modules of :mod:`flykites.ros` import ROS message classes.
 """
 
 import base64

@@ -26,6 +26,7 @@ from . import raster
 from .model import World
 
 TASK_FIELDS = ("id", "location", "priority", "duration_s")
+MAX_TASK_ID = 2 ** 31 - 1      # int32 in flykites_msgs
 TASK_CLEARANCE_M = 0.4   # tasks stand this far from walls so a robot can reach them
 
 
@@ -63,7 +64,7 @@ def load_tasks(path: str, world: Optional[World] = None) -> List[TaskSpec]:
     """Read and validate a task file.
 
     Checks: a top-level ``tasks`` list of mappings with exactly the fields
-    id (unique int), location (two numbers), priority (> 0), duration_s (> 0);
+    id (unique int, 0 .. 2^31 - 1), location (two numbers), priority (> 0), duration_s (> 0);
     with ``world`` also that each location is inside the map on a free cell.
 
     Raises:
@@ -106,6 +107,9 @@ def load_tasks(path: str, world: Optional[World] = None) -> List[TaskSpec]:
         tid = item["id"]
         if isinstance(tid, bool) or not isinstance(tid, int):
             raise fail("id", f"expected a whole number, got {tid!r}")
+        if not 0 <= tid <= MAX_TASK_ID:
+            # The messages carry ids as int32, and -1 means "no task" in plan events.
+            raise fail("id", f"expected a whole number from 0 to {MAX_TASK_ID}, got {tid}")
         if tid in seen:
             raise fail("id", f"duplicate task id {tid} (first on line {seen[tid]})")
         seen[tid] = line_of(lines, at + ("id",))
