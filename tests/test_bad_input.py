@@ -158,6 +158,13 @@ CASES.update({
         W + ["--robots", "3", "--time-limit", "1", "--faults", "{d}/f.yaml"], "f.yaml:2: robot"),
     "robots_zero": Case({"rooms.png": ROOMS}, W + ["--robots", "0"], "--robots"),
     "time_limit_negative": Case({"rooms.png": ROOMS}, W + ["--time-limit", "-5"], "--time-limit"),
+    "time_limit_infinite": Case({"rooms.png": ROOMS}, W + ["--time-limit", "inf"], "--time-limit"),
+    "image_metres_per_pixel_huge": Case({"rooms.png": ROOMS}, W + ["--resolution", "50"], "rooms.png: resolution"),
+    "seed_negative": Case({"rooms.png": ROOMS}, W + ["--seed", "-1"], "--seed"),
+    "bag_is_a_folder": Case({"rooms.png": ROOMS, "b.bag/x": b""}, W + ["--bag", "{d}/b.bag"],
+                            "b.bag: --bag: is a folder"),
+    "bag_below_a_file": Case({"rooms.png": ROOMS, "afile": b"x"}, W + ["--bag", "{d}/afile/m.bag"],
+                             "--bag: "),
 })
 ALL_CASES = dict(CASES)
 

@@ -22,6 +22,12 @@ def test_shipped_config_equals_defaults():
     ("meeting_solver: greedy\n", 1, "meeting_solver"),
     ("dt_s: 0.5\nrelax_for_far_frontiers: 1\n", 2, "relax_for_far_frontiers"),
     ("dt_s: 0.5\nnear_frontier_m: -5\n", 2, "near_frontier_m"),
+    ("dt_s: .inf\n", 1, "dt_s"),                        # infinite values never end a run
+    ("dt_s: 0.5\ntime_limit_s: .inf\n", 2, "time_limit_s"),
+    ("dt_s: 0.5\nnav_slack: .nan\n", 2, "nav_slack"),
+    ("resolution_m: 0.001\n", 1, "resolution_m"),        # a 650 x 570 m map of 1 mm cells
+    ("resolution_m: 5\n", 1, "resolution_m"),
+    ("plan_stride_cells: 100000\n", 1, "plan_stride_cells"),
 ])
 def test_bad_values_name_file_line_and_field(tmp_path, text, line, field):
     path = tmp_path / "bad.yaml"
@@ -30,6 +36,12 @@ def test_bad_values_name_file_line_and_field(tmp_path, text, line, field):
         load_config(str(path))
     assert info.value.line == line and info.value.field == field
     assert str(path) in str(info.value)
+
+
+def test_only_the_messenger_slack_may_be_infinite(tmp_path):
+    path = tmp_path / "open.yaml"
+    path.write_text("messenger_slack_s: .inf\n")
+    assert load_config(str(path)).messenger_slack_s == float("inf")
 
 
 def test_truncated_yaml_is_an_input_error(tmp_path):

@@ -138,3 +138,33 @@ def test_cli_generate(tmp_path: Path):
     assert len(world.starts) == 8
     args = parser.parse_args(["world", "info", str(out), "--json"])
     assert args.func(args) == 0
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["world", "generate", "cave", "--seed", "0", "--scale", "0.1", "--out", "{d}/g.world"], "--scale"),
+    (["world", "generate", "cave", "--seed", "0", "--scale", "inf", "--out", "{d}/g.world"], "--scale"),
+    (["world", "generate", "cave", "--seed", "-1", "--out", "{d}/g.world"], "--seed"),
+    (["world", "generate", "cave", "--seed", "0", "--out", "{d}/adir.world"], "is a folder"),
+    (["world", "info", "{d}/c.world", "--resolution", "inf"], "resolution"),
+    (["world", "info", "{d}/c.world", "--resolution", "0.001"], "resolution"),
+])
+def test_cli_world_values_out_of_range_exit_2_in_one_line(tmp_path: Path, capsys, argv, expect):
+    """A scale too small for the generator once looped for ever; a negative seed,
+    an infinite or a millimetre resolution ended in a traceback."""
+    from flykites.cli import main
+    (tmp_path / "adir.world").mkdir()
+    world = Path(__file__).resolve().parents[1] / "worlds" / "cave.world"
+    try:
+        code = main([a.replace("{d}/c.world", str(world)).replace("{d}", str(tmp_path)) for a in argv])
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and expect in err, err
+    assert not (tmp_path / "g.world").exists()
+
+
+def test_a_small_scale_ends_when_the_map_is_full():
+    """At the smallest scale the tunnels cannot hold the target area: widening
+    stops once nothing more can be carved (it looped for ever at scale 0.1)."""
+    grid, start = generate_cave(0, scale=0.2)
+    assert grid.free.any() and grid.free[grid.cell_of(start)]

@@ -9,9 +9,9 @@ import argparse
 import os
 import shutil
 import sys
-import tempfile
 from typing import List, Optional
 
+from .argtypes import non_negative_int as _non_negative_int
 from .argtypes import positive_float as _positive_float
 from .argtypes import positive_int as _positive_int
 from .errors import InputError
@@ -30,7 +30,7 @@ def add_run_parser(sub) -> None:
                    help="place K tasks with a seeded generator (for maps without a task file)")
     p.add_argument("--robots", type=_positive_int, default=8)
     p.add_argument("--method", default="flykites", choices=available_methods())
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_non_negative_int, default=0, help="mission seed (>= 0)")
     p.add_argument("--time-limit", type=_positive_float, default=None, metavar="S")
     p.add_argument("--config", default=None, help="YAML parameter file (default: built-in defaults = config/flykites.yaml)")
     p.add_argument("--resolution", type=_positive_float, default=None, help="image maps: metres per pixel")
@@ -66,8 +66,16 @@ def load_inputs(args):
 
 
 def cmd_run(args) -> int:
+    from .run_folder import check_bag_path, check_run_folder
     from .sim.mission import run_mission
     world, tasks, config = load_inputs(args)
+    # Output paths are checked before the mission, which a bad one would otherwise lose.
+    if args.out:
+        check_run_folder(args.out)
+    if args.bag:
+        check_bag_path(args.bag, args.out)
+    if args.animate and not args.out:
+        raise InputError("<cli>", "--animate writes DIR/mission.gif: give --out DIR", field="--animate")
     faults = None
     if args.faults:
         from .sim.faults import check_schedule, load_faults
@@ -88,7 +96,9 @@ def cmd_run(args) -> int:
             print(f"wrote {args.out}/mission.gif")
     elif args.bag:
         from .eval.bag import write_bag
-        write_bag(args.bag, result)
+        target = check_bag_path(args.bag, None)
+        os.makedirs(os.path.dirname(target), exist_ok=True)
+        write_bag(target, result)
     return 0
 
 
@@ -112,13 +122,15 @@ def summary_text(m) -> str:
 
 def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
     """Write into a temporary folder first, then move into place, so a failed
-    run never leaves a half-written output folder."""
+    run never leaves a half-written output folder.  ``out`` must pass
+    :func:`flykites.run_folder.check_run_folder` (new, empty, or an earlier run's)."""
     from .eval.plots import coverage_series, plot_coverage, plot_map
     from .outputs import write_json
+    from .run_folder import bag_target, check_run_folder, new_staging_folder, replace_run_folder
     from .sim.trace_files import write_trace_files
-    parent = os.path.dirname(os.path.abspath(out)) or "."
-    os.makedirs(parent, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix=".flykites-", dir=parent)
+    real_out = check_run_folder(out)
+    tmp = new_staging_folder(real_out)
+    kept = False
     try:
         write_json(os.path.join(tmp, "metrics.json"), result.metrics)
         write_trace_files(tmp, result.trace)
@@ -134,12 +146,19 @@ def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
             write_run_report(tmp, result)
         if bag:
             from .eval.bag import write_bag
-            write_bag(os.path.join(tmp, os.path.basename(bag)) if not os.path.isabs(bag) else bag, result)
-        if os.path.isdir(out):
-            shutil.rmtree(out)
-        os.replace(tmp, out)
+            target = bag_target(bag, out)
+            if not os.path.isabs(bag):          # inside the run folder, its sub-folders kept
+                target = os.path.join(tmp, os.path.relpath(target, real_out))
+            os.makedirs(os.path.dirname(target), exist_ok=True)
+            write_bag(target, result)
+        try:
+            replace_run_folder(tmp, real_out)
+        except InputError:
+            kept = True                          # the folder changed during the run: keep ours
+            raise
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if not kept:
+            shutil.rmtree(tmp, ignore_errors=True)
         raise
 
 

@@ -13,6 +13,10 @@ from typing import Any, Dict, Optional
 from .errors import InputError, did_you_mean
 from .yamlio import line_of, load_yaml
 
+MIN_RESOLUTION_M = 0.01        # grid cell bounds [m]
+MAX_RESOLUTION_M = 1.0
+MAX_PLAN_STRIDE_CELLS = 50     # path lattice spacing bound [cells]
+
 
 @dataclass(frozen=True)
 class Config:
@@ -89,6 +93,15 @@ class Config:
                     if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction",
                                       "messenger_slack_s", "near_frontier_m", "speed_spread", "walk_margin_s")
                     and f.type not in ("bool", bool)]
+        def where(name: str) -> Optional[int]:
+            return line_of(lines or {}, (name,)) if lines else None
+
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and (math.isnan(value) or
+                                             math.isinf(value) and f.name != "messenger_slack_s"):
+                raise InputError(source, f"must be a finite number, got {value!r}", line=where(f.name),
+                                 field=f.name)
         for name in positive:
             value = getattr(self, name)
             if not value > 0:
@@ -116,6 +129,13 @@ class Config:
         if self.nav_slack < 1.0:
             raise InputError(source, "must be >= 1", field="nav_slack",
                              line=line_of(lines or {}, ("nav_slack",)) if lines else None)
+        if not MIN_RESOLUTION_M <= self.resolution_m <= MAX_RESOLUTION_M:
+            # finer grids cost memory and time as 1 / cell^2; coarser ones cannot hold a corridor
+            raise InputError(source, f"must be in [{MIN_RESOLUTION_M:g}, {MAX_RESOLUTION_M:g}] m (one grid cell), "
+                                     f"got {self.resolution_m!r}", field="resolution_m", line=where("resolution_m"))
+        if self.plan_stride_cells > MAX_PLAN_STRIDE_CELLS:
+            raise InputError(source, f"must be at most {MAX_PLAN_STRIDE_CELLS} cells, got {self.plan_stride_cells}",
+                             field="plan_stride_cells", line=where("plan_stride_cells"))
         if self.meeting_solver not in ("tsptw", "mip"):
             raise InputError(source, "expected 'tsptw' or 'mip'", field="meeting_solver",
                              line=line_of(lines or {}, ("meeting_solver",)) if lines else None)

@@ -208,6 +208,8 @@ def _seed_list(seeds: Union[int, Sequence[int]]) -> List[int]:
     out = [int(s) for s in seeds]
     if not out:
         raise InputError("<cli>", "expected at least one seed", field="--seeds")
+    if min(out) < 0:     # numpy's generators take seeds >= 0 only
+        raise InputError("<cli>", f"seeds are whole numbers >= 0, got {min(out)}", field="--seeds")
     return sorted(set(out))
 
 

@@ -6,6 +6,7 @@ import os
 import sys
 from typing import Any, Dict, List, Optional
 
+from ..argtypes import non_negative_int
 from ..errors import InputError
 
 
@@ -31,7 +32,7 @@ def add_world_commands(subparsers: Any) -> None:
 
     gen = sub.add_parser("generate", help="generate the cave or emporium as a Stage world")
     gen.add_argument("kind", choices=["cave", "emporium"])
-    gen.add_argument("--seed", type=int, required=True, metavar="S")
+    gen.add_argument("--seed", type=non_negative_int, required=True, metavar="S")
     gen.add_argument("--scale", type=float, default=1.0, metavar="K",
                      help="size factor in each direction (default 1)")
     gen.add_argument("--robots", type=int, default=8, help="robots at the start (default 8)")
@@ -82,17 +83,21 @@ def format_info(info: Dict[str, Any]) -> str:
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from .generate import generate_world_file
+    from .generate import check_scale, generate_world_file
 
     if not args.out.endswith(".world"):
         raise InputError("<cli>", f"--out must end in .world, got {args.out!r}", field="out")
-    if not args.scale > 0:
-        raise InputError("<cli>", f"--scale must be > 0, got {args.scale!r}", field="scale")
+    try:
+        check_scale(args.scale)
+    except ValueError as exc:
+        raise InputError("<cli>", str(exc), field="--scale") from None
     if args.robots < 1:
         raise InputError("<cli>", f"--robots must be >= 1, got {args.robots!r}", field="robots")
     folder = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(folder):
         raise InputError("<cli>", f"folder does not exist: {folder}", field="out")
+    if os.path.isdir(args.out):
+        raise InputError(args.out, "is a folder; give the path of a .world file", field="--out")
     generate_world_file(args.kind, args.seed, args.out, scale=args.scale, robots=args.robots)
     print(args.out)
     return 0

@@ -34,6 +34,15 @@ EMPORIUM_FREE_M2 = 1700.0
 
 # ----------------------------------------------------------------------------- cave
 
+MIN_SCALE, MAX_SCALE = 0.2, 5.0    # 13 m to 325 m across: smaller holds no tunnel system, larger no memory
+
+
+def check_scale(scale: float) -> None:
+    """Raise ValueError unless ``MIN_SCALE <= scale <= MAX_SCALE``."""
+    if not MIN_SCALE <= scale <= MAX_SCALE:
+        raise ValueError(f"scale must be in [{MIN_SCALE:g}, {MAX_SCALE:g}], got {scale!r}")
+
+
 def generate_cave(seed: int, scale: float = 1.0) -> Tuple[Grid, Point]:
     """A cave of about (65 x 57) * scale metres and 1900 * scale^2 m^2 of free space.
 
@@ -47,8 +56,7 @@ def generate_cave(seed: int, scale: float = 1.0) -> Tuple[Grid, Point]:
         (grid, start): a FREE/OCCUPIED grid at 0.1 m with origin (0, 0), and the
         start (x, y) in metres near the bottom-left corner.
     """
-    if not scale > 0:
-        raise ValueError(f"scale must be > 0, got {scale!r}")
+    check_scale(scale)
     rng = np.random.default_rng(seed)
     width_m, height_m = CAVE_SIZE_M[0] * scale, CAVE_SIZE_M[1] * scale
     target = CAVE_FREE_M2 * scale * scale
@@ -124,7 +132,10 @@ def generate_cave(seed: int, scale: float = 1.0) -> Tuple[Grid, Point]:
     m = int(margin / RES)
     inner[m:-m, m:-m] = True
     while free.sum() * RES * RES < 0.98 * target:
-        free = ndimage.binary_dilation(free, structure=raster.EIGHT) & inner
+        wider = ndimage.binary_dilation(free, structure=raster.EIGHT) & inner
+        if wider.sum() == free.sum():
+            break            # the whole inner area is free: a tiny scale cannot hold the target
+        free = wider
     free = _keep_reachable(free, start)
     return _to_grid(free), _start_near(free, start)
 
@@ -361,8 +372,7 @@ def generate_emporium(seed: int, scale: float = 1.0) -> Tuple[Grid, Point]:
         (grid, start): FREE/OCCUPIED grid at 0.1 m with origin (0, 0), and the
         start (x, y) in metres near the bottom-left corner.
     """
-    if not scale > 0:
-        raise ValueError(f"scale must be > 0, got {scale!r}")
+    check_scale(scale)
     rng = np.random.default_rng(seed)
     W = int(round(EMPORIUM_SIZE_M[0] * scale / RES))
     H = int(round(EMPORIUM_SIZE_M[1] * scale / RES))

@@ -19,7 +19,7 @@ from scipy import ndimage
 
 from ..errors import InputError
 from . import raster
-from .model import World, bottom_left_start
+from .model import MAX_AREA_M2, World, bottom_left_start
 
 
 def read_grey(path: str, line: Optional[int] = None, field: Optional[str] = None,
@@ -43,7 +43,7 @@ def read_grey(path: str, line: Optional[int] = None, field: Optional[str] = None
             else:
                 img = img.convert("L")
             grey = np.asarray(img, dtype=np.uint8)
-    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as exc:
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError, Image.DecompressionBombError) as exc:
         raise InputError(where, f"cannot read image {path}: {exc}", line=line, field=field) from None
     if grey.ndim != 2 or grey.size == 0:
         raise InputError(where, f"empty image {path}", line=line, field=field)
@@ -66,10 +66,15 @@ def image_occupied(grey: np.ndarray, clean_streaks: bool = False) -> np.ndarray:
 def load_image_world(path: str, resolution: float = 0.1, image_resolution: float = 0.1,
                      origin: Tuple[float, float] = (0.0, 0.0)) -> World:
     """Load a plain PNG/PGM as a world (see the module docstring for the convention)."""
-    if not image_resolution > 0:
-        raise InputError("<cli>", f"image resolution must be > 0, got {image_resolution!r}",
+    if not 0 < image_resolution < float("inf"):
+        raise InputError("<cli>", f"image resolution must be a finite number > 0, got {image_resolution!r}",
                          field="image_resolution")
     grey = read_grey(path)
+    area_m2 = grey.shape[0] * grey.shape[1] * image_resolution ** 2
+    if area_m2 > MAX_AREA_M2:       # the same bound as a Stage world's size
+        raise InputError(path, f"{grey.shape[1]} x {grey.shape[0]} pixels at {image_resolution:g} m/pixel "
+                               f"cover {area_m2:.0f} m^2, more than {MAX_AREA_M2:g} m^2 "
+                               "(expected the metres per pixel of the map)", field="resolution")
     clean = os.path.splitext(path)[1].lower() == ".pgm"
     occ = raster.resample_occupied(image_occupied(grey, clean), image_resolution,
                                    image_resolution, resolution)

@@ -8,12 +8,14 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from ..comm import line_of_sight
+from ..config import MAX_RESOLUTION_M, MIN_RESOLUTION_M
 from ..errors import InputError
 from ..grid import Grid
 from . import raster
 
 Point = Tuple[float, float]
 
+MAX_AREA_M2 = 250000.0    # 500 m x 500 m: 25 million cells at 0.1 m, about what fits in memory per robot map
 START_SPACING_M = 0.5     # robots stand 0.4-0.6 m apart at the start (paper V-A)
 START_MARGIN_M = 0.05     # extra clearance to walls beyond the robot radius
 # A non-zero seed moves each start point by up to this much: 0.5 m still gave
@@ -167,8 +169,9 @@ def load_world(path: str, resolution: float = 0.1,
     Raises:
         InputError: unknown extension or malformed file (with line and field).
     """
-    if not resolution > 0:
-        raise InputError("<cli>", f"resolution must be > 0, got {resolution!r}", field="resolution")
+    if not MIN_RESOLUTION_M <= resolution <= MAX_RESOLUTION_M:
+        raise InputError("<cli>", f"resolution must be in [{MIN_RESOLUTION_M:g}, {MAX_RESOLUTION_M:g}] m/cell, "
+                                  f"got {resolution!r}", field="resolution")
     ext = os.path.splitext(path)[1].lower()
     if ext == ".world":
         from .stage import load_stage_world

@@ -30,7 +30,7 @@ from ..errors import InputError
 from ..grid import Grid
 from . import raster
 from .image import read_grey
-from .model import World
+from .model import MAX_AREA_M2, World
 
 # Model types Stage (3 and 4) knows without a define, plus the conventional
 # map.inc/pioneer.inc names that worldfiles use as if they were built in.
@@ -399,9 +399,6 @@ def _extent(props: Dict[str, Property], entity: Entity) -> Tuple[float, float, f
         raise InputError(pose.path, "rotated bitmap models are not supported (use a = 0)",
                          line=pose.line, field="pose")
     return size[0], size[1], px, py
-
-
-MAX_AREA_M2 = 250000.0    # 500 m x 500 m: 25 million cells at 0.1 m, about what fits in memory per robot map
 
 
 def load_stage_world(path: str, resolution: float = 0.1) -> World:
