@@ -204,6 +204,22 @@ def test_cache_key_covers_the_library_source(tmp_path, monkeypatch):
     assert run_key(str(world), None, 0, "flykites", 0, 2, None, {}) != before
 
 
+def test_a_bad_task_file_or_a_file_for_out_stops_compare_before_any_run(tmp_path):
+    """Malformed input is one input error, not every run failing with it."""
+    world = tiny_world(tmp_path)
+    tasks = tmp_path / "room.tasks.yaml"
+    good = tasks.read_text()
+    tasks.write_text(good.replace("duration_s: 20}", "duration_s: -5}", 1))
+    with pytest.raises(InputError) as err:
+        compare([str(world)], ["full-comm"], 1, 1, str(tmp_path / "o"), progress=False)
+    assert err.value.path == str(tasks) and (err.value.line, err.value.field) == (2, "duration_s")
+    assert not (tmp_path / "o").exists()
+    tasks.write_text(good)
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(InputError, match="exists and is not a folder"):
+        compare([str(world)], ["full-comm"], 1, 1, str(tmp_path / "afile"), progress=False)
+
+
 def test_bad_inputs_raise_input_error(tmp_path):
     world = tiny_world(tmp_path)
     with pytest.raises(InputError):

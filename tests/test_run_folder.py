@@ -113,3 +113,14 @@ def test_folders_other_commands_reuse(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
     assert check_run_folder(str(empty)) == str(empty)
+
+
+def test_report_files(tmp_path, capsys):
+    from flykites.run_folder import check_output_file
+    (tmp_path / "adir").mkdir()
+    with pytest.raises(InputError, match="is a folder; give a file name"):
+        check_output_file(str(tmp_path / "adir"))
+    assert check_output_file(str(tmp_path / "new" / "p.md")) == str(tmp_path / "new" / "p.md")
+    # through the command: refused before the two folders are even read
+    assert main(["paired", str(tmp_path / "nope1"), str(tmp_path / "nope2"), "--out", str(tmp_path / "adir")]) == 2
+    assert "adir: --out: is a folder" in capsys.readouterr().err

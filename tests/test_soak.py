@@ -144,6 +144,15 @@ def test_soak_command(rooms_file, tmp_path, capsys):
     with pytest.raises(InputError, match="none.world"):
         bad.func(bad)
     assert not (tmp_path / "x").exists()
+    # a fault file that does not fit the fleet is bad input, not a failed run of the soak
+    faults = tmp_path / "f.yaml"
+    faults.write_text("faults:\n  - {type: robot_death, robot: 5, time_s: 4}\n")
+    bad = parser.parse_args(["soak", "--seeds", "1", "--worlds", rooms_file, "--faults", str(faults),
+                             "--robots", "2", "--out", str(tmp_path / "y")])
+    with pytest.raises(InputError) as err:
+        bad.func(bad)
+    assert err.value.path == str(faults) and err.value.line == 2 and err.value.field == "robot"
+    assert not (tmp_path / "y").exists()
 
 
 def test_a_soak_runs_with_a_parameter_file(rooms_file, tmp_path):

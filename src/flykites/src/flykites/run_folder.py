@@ -46,6 +46,16 @@ def check_output_folder(out: str, field: str = "--out") -> str:
     return real
 
 
+def check_output_file(path: str, field: str = "--out") -> str:
+    """The absolute path of a file a command writes: refused when it is a
+    folder or its folder cannot be made."""
+    real = os.path.realpath(path)
+    if os.path.isdir(real):
+        raise InputError(path, "is a folder; give a file name", field=field)
+    _creatable_parent(real, field, path)
+    return real
+
+
 def check_run_folder(out: str, field: str = "--out") -> str:
     """The absolute path of the folder ``flykites run`` will replace with its
     outputs: new, empty, or written by an earlier run (see the module docstring).
@@ -116,5 +126,5 @@ def replace_run_folder(staged: str, real_out: str) -> None:
         os.replace(staged, real_out)
 
 
-__all__ = ["RUN_MARKER", "check_output_folder", "check_run_folder", "bag_target", "check_bag_path",
+__all__ = ["RUN_MARKER", "check_output_folder", "check_output_file", "check_run_folder", "bag_target", "check_bag_path",
            "new_staging_folder", "replace_run_folder"]

@@ -99,27 +99,42 @@ def cmd_report(args) -> int:
 
 
 def _print_and_write(text: str, out: Optional[str]) -> int:
-    """Print a markdown report and, with ``--out FILE``, also write it there."""
+    """Print a markdown report and, with ``--out FILE``, also write it there
+    (the path is checked by :func:`_check_out_file` before the report is made)."""
     print(text)
     if out:
         from ..outputs import write_text
+        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
         write_text(out, text)
         print(f"wrote {out}")
     return 0
 
 
+def _check_out_file(path: Optional[str], field: str = "--out") -> None:
+    if path:
+        from ..run_folder import check_output_file
+        check_output_file(path, field)
+
+
 def cmd_paired(args) -> int:
     from .paired import paired_folders
+    _check_out_file(args.out)
     return _print_and_write(paired_folders(args.base, args.other), args.out)
 
 
 def cmd_diverge(args) -> int:
     from .diverge import diverge
+    _check_out_file(args.out)
     return _print_and_write(diverge(args.base, args.other), args.out)
 
 
 def cmd_bench(args) -> int:
+    from ..run_folder import check_output_folder
     from .bench import bench
+    check_output_folder(args.out)
+    if args.update_benchmarks and not os.path.isfile(args.update_benchmarks):
+        raise InputError(args.update_benchmarks, "no such file (expected BENCHMARKS.md to update)",
+                         field="--update-benchmarks")
     report = bench(args.out, update_benchmarks=args.update_benchmarks, quick=args.quick,
                    repeats=_int_arg(args.repeats, "--repeats", 1))
     print(f"wrote {os.path.join(args.out, 'bench.json')}"

@@ -46,6 +46,7 @@ import numpy as np
 from ..progress import ProgressBar
 from ..errors import InputError
 from ..outputs import read_json, write_json
+from ..run_folder import check_output_folder
 
 # (metrics key, table header, csv stem, decimals); order of Table I then the map times.
 COLUMNS: Tuple[Tuple[str, str, str, int], ...] = (
@@ -198,6 +199,19 @@ def run_key(world_path: str, tasks_path: Optional[str], random_k: int, method: s
     return h.hexdigest()
 
 
+def _check_inputs(world_paths: Iterable[str], resolution_m: float) -> None:
+    """Load every world and the task file beside it once before any run (as each
+    run does): a malformed one is bad input (one line, exit 2), not a failure of
+    each of its runs."""
+    from ..world.model import load_world
+    from ..world.tasks import load_tasks, tasks_file_beside
+    for path in world_paths:
+        world = load_world(path, resolution=resolution_m)
+        tasks_path = tasks_file_beside(path)
+        if tasks_path:
+            load_tasks(tasks_path, world)
+
+
 def _seed_list(seeds: Union[int, Sequence[int]]) -> List[int]:
     if isinstance(seeds, bool):
         raise InputError("<cli>", f"expected a seed count or a list of seeds, got {seeds!r}", field="--seeds")
@@ -335,7 +349,8 @@ def compare(worlds: List[str], methods: List[str], seeds: Union[int, List[int]],
     if random_tasks < 0:
         raise InputError("<cli>", f"expected K >= 0, got {random_tasks}", field="--random-tasks")
     seed_list = _seed_list(seeds)
-    config_values = config_to_dict(load_config(config_path))
+    config = load_config(config_path)
+    config_values = config_to_dict(config)
     labels: Dict[str, str] = {}
     for path in worlds:
         if not os.path.isfile(path):
@@ -346,6 +361,8 @@ def compare(worlds: List[str], methods: List[str], seeds: Union[int, List[int]],
                              field="--worlds")
         labels[label] = path
     method_list = list(dict.fromkeys(methods))
+    _check_inputs(labels.values(), config.resolution_m)
+    check_output_folder(out)
     os.makedirs(out, exist_ok=True)
 
     jobs: List[Tuple[RunOutcome, Dict[str, Any]]] = []

@@ -380,14 +380,20 @@ def soak(seeds: Union[int, Sequence[int]], worlds: Sequence[str], faults: str = 
     """
     from ..config import load_config
     from ..world.model import load_world
-    from .faults import load_faults
+    from .faults import check_schedule, load_faults
     seed_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
     if not worlds:
         raise InputError("<cli>", "expected at least one world", field="--worlds")
+    schedule = load_faults(faults) if faults != "random" else None
     for path in worlds:
-        load_world(path)
-    if faults != "random":
-        load_faults(faults)
+        world = load_world(path)
+        if schedule is not None:
+            # A schedule that does not fit a mission is bad input, not a failed run of the soak.
+            tasks = _tasks_for(path, world, random_tasks, seed_list[0] if seed_list else 0)
+            check_schedule(schedule, robots, world, [t.id for t in tasks])
+    if out:
+        from ..run_folder import check_output_folder
+        check_output_folder(out)
     if config_path is not None:
         load_config(config_path)
     trace_dir = os.path.join(out, "traces") if out else None
