@@ -231,3 +231,23 @@ def test_bad_inputs_raise_input_error(tmp_path):
     twin = tiny_world(other)
     with pytest.raises(InputError):
         compare([str(world), str(twin)], ["full-comm"], 1, 1, str(tmp_path / "o"), progress=False)
+
+
+def test_a_broken_run_is_counted_not_dropped_and_a_bad_manifest_is_an_input_error(tmp_path, capsys):
+    world = tiny_world(tmp_path)
+    out = tmp_path / "cmp"
+    run_compare(world, out, ["full-comm"], 3)
+    runs = out / "runs" / "room" / "full-comm"
+    (runs / "0" / "metrics.json").write_text('{"broken')
+    metrics = json.loads((runs / "1" / "metrics.json").read_text())
+    metrics["finish_time_s"] = "late"
+    (runs / "1" / "metrics.json").write_text(json.dumps(metrics))
+    report_from_dir(str(out))
+    err = capsys.readouterr().err
+    assert err.count("the run counts as failed") == 2
+    row = [line for line in (out / "table.md").read_text().splitlines() if line.startswith("| full-comm")][0]
+    assert row.endswith("| 1/3 |")
+    (out / "compare.json").write_text(json.dumps({"worlds": ["room"], "methods": "full-comm"}))
+    with pytest.raises(InputError) as info:
+        report_from_dir(str(out))
+    assert info.value.field == "methods"

@@ -36,6 +36,7 @@ import json
 import math
 import os
 import re
+import sys
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -675,11 +676,32 @@ def summarize(out: str, runs: Sequence[RunOutcome], worlds: Sequence[str],
     return files
 
 
+def _table_values_ok(metrics: Dict[str, Any]) -> bool:
+    """Every column of the tables holds a number or nothing (None: not reached)."""
+    return all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+               for v in (metrics.get(col[0]) for col in COLUMNS))
+
+
+def _check_manifest(path: str, manifest: Any) -> None:
+    """``compare.json`` as :func:`compare` writes it: an object whose worlds and
+    methods are lists of names and whose seeds a list of whole numbers."""
+    if not isinstance(manifest, dict):
+        raise InputError(path, "expected a JSON object (the compare manifest)")
+    for key, kind in (("worlds", str), ("methods", str), ("seeds", int)):
+        value = manifest.get(key)
+        if value is not None and not (isinstance(value, list) and
+                                      all(isinstance(v, kind) and not isinstance(v, bool) for v in value)):
+            raise InputError(path, f"expected a list of {'names' if kind is str else 'whole numbers'}",
+                             field=key)
+
+
 def load_runs(out: str) -> Tuple[List[RunOutcome], List[str], List[str]]:
     """Runs found under ``out/runs`` (worlds and methods in ``compare.json``
     order when present, else sorted).  A run folder with ``error.txt`` and no
     metrics counts as failed."""
-    manifest = read_json(os.path.join(out, "compare.json")) or {}
+    manifest_path = os.path.join(out, "compare.json")
+    manifest = read_json(manifest_path) or {}
+    _check_manifest(manifest_path, manifest)
     root = os.path.join(out, "runs")
     found: List[RunOutcome] = []
     worlds_seen: List[str] = []
@@ -701,8 +723,14 @@ def load_runs(out: str) -> Tuple[List[RunOutcome], List[str], List[str]]:
                 run_dir = os.path.join(mdir, seed)
                 metrics = read_json(os.path.join(run_dir, "metrics.json"))
                 method = (metrics or {}).get("method") or method_names.get(mdir_name, mdir_name)
-                if isinstance(metrics, dict):
+                if isinstance(metrics, dict) and _table_values_ok(metrics):
                     outcome = RunOutcome(world, method, int(seed), "cached", run_dir, metrics)
+                elif os.path.exists(os.path.join(run_dir, "metrics.json")):
+                    # Counted, not dropped: a table of 1/1 runs would hide the broken one.
+                    sys.stderr.write(f"flykites: warning: {run_dir}/metrics.json is not a JSON object "
+                                     "of numeric metrics; the run counts as failed\n")
+                    outcome = RunOutcome(world, method, int(seed), "failed", run_dir,
+                                         error="unreadable metrics.json")
                 elif os.path.exists(os.path.join(run_dir, "error.txt")):
                     with open(os.path.join(run_dir, "error.txt"), "r", encoding="utf-8") as handle:
                         lines = handle.read().strip().splitlines()
