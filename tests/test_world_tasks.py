@@ -226,3 +226,21 @@ def test_the_task_file_beside_a_world(tmp_path):
     with pytest.raises(InputError, match="no task file beside the world"):
         load_tasks_beside(str(tmp_path / "emporium.world"))
     assert load_tasks_beside(str(world)) == []
+
+
+def test_a_task_in_a_sealed_room_is_never_seen_one_behind_a_window_is(tmp_path: Path):
+    """Line of sight, not reachability: a task seen through a gap too narrow to
+    drive is discovered (and then reported unservable); one in a sealed room
+    holds a mission open to its time limit, so the command warns of it."""
+    from flykites.grid import Grid
+    from flykites.world.model import World
+    from flykites.world.tasks import tasks_never_seen
+    data = np.zeros((60, 120), dtype=np.int8)
+    data[[0, -1], :] = 100
+    data[:, [0, -1]] = 100
+    data[:, 40] = 100                 # wall with a 0.2 m slit (no robot passes, the eye does)
+    data[29:31, 40] = 0
+    data[:, 80] = 100                 # a sealed room
+    world = World("t", Grid(data, 0.1, (0.0, 0.0)), [(1.5, 3.0)], (1.0, 3.0), "<test>")
+    tasks = [TaskSpec(1, (6.0, 3.0), 1.0, 10.0), TaskSpec(2, (10.0, 3.0), 1.0, 10.0)]
+    assert tasks_never_seen(world, tasks, 0.15, 10.0) == [2]

@@ -76,6 +76,11 @@ def cmd_run(args) -> int:
         check_bag_path(args.bag, args.out)
     if args.animate and not args.out:
         raise InputError("<cli>", "--animate writes DIR/mission.gif: give --out DIR", field="--animate")
+    from .world.tasks import tasks_never_seen
+    never = tasks_never_seen(world, tasks, config.robot_radius_m, config.task_visibility_m)
+    if never:
+        sys.stderr.write(f"flykites: warning: no robot can ever see task(s) {', '.join(map(str, never))} "
+                         f"from where it can drive: the mission will run to its time limit\n")
     faults = None
     if args.faults:
         from .sim.faults import check_schedule, load_faults

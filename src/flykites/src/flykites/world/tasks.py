@@ -40,6 +40,26 @@ class TaskSpec:
     duration_s: float
 
 
+def tasks_never_seen(world: World, tasks: Sequence["TaskSpec"], radius_m: float, range_m: float) -> List[int]:
+    """Ids of the tasks no robot can ever see (eq. 2): no free cell that a robot
+    of radius ``radius_m`` reaches from the operator start lies in the task
+    location's line of sight within ``range_m`` metres.  Line of sight is
+    symmetric, so one scan from each task location decides.  A mission with
+    such a task cannot end before its time limit."""
+    from ..sensing import RangeSensor
+    grid = world.truth
+    reach = raster.reachable_free(grid.free, grid.resolution, radius_m, grid.cell_of(world.operator_start))
+    sensor = RangeSensor(grid, range_m)
+    never = []
+    for t in tasks:
+        patch = sensor.scan(t.location)
+        h, w = patch.data.shape
+        window = reach[patch.row0:patch.row0 + h, patch.col0:patch.col0 + w]
+        if not (window & (patch.data == 0)).any():
+            never.append(t.id)
+    return never
+
+
 def tasks_file_beside(world_path: str) -> Optional[str]:
     """The task file found by default for a world: ``X.tasks.yaml`` beside
     ``X.world`` (or ``X.yaml``, ``X.png``), or None when there is none."""
