@@ -160,6 +160,8 @@ CASES.update({
     "time_limit_negative": Case({"rooms.png": ROOMS}, W + ["--time-limit", "-5"], "--time-limit"),
     "time_limit_infinite": Case({"rooms.png": ROOMS}, W + ["--time-limit", "inf"], "--time-limit"),
     "image_metres_per_pixel_huge": Case({"rooms.png": ROOMS}, W + ["--resolution", "50"], "rooms.png: resolution"),
+    "tasks_and_random_tasks": Case({"rooms.png": ROOMS, "t.yaml": GOOD_TASKS},
+                                   W + ["--tasks", "{d}/t.yaml", "--random-tasks", "2"], "not both"),
     "seed_negative": Case({"rooms.png": ROOMS}, W + ["--seed", "-1"], "--seed"),
     "bag_is_a_folder": Case({"rooms.png": ROOMS, "b.bag/x": b""}, W + ["--bag", "{d}/b.bag"],
                             "b.bag: --bag: is a folder"),

@@ -218,3 +218,11 @@ def test_the_diverge_command_reads_run_folders_and_compare_folders(three_runs, t
     shutil.rmtree(tmp_path / "b" / "runs" / "rooms" / "flykites" / "1")
     text = diverge(str(tmp_path / "a"), str(tmp_path / "b"))
     assert "every seed both folders hold failed in one of them: seed 2 (OTHER)" in text
+
+
+def test_a_missing_folder_is_named_as_missing(tmp_path):
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "metrics.json").write_text("{}")
+    with pytest.raises(InputError) as err:
+        diverge(str(tmp_path / "nope"), str(tmp_path / "run"))
+    assert err.value.path == str(tmp_path / "nope") and "no such folder" in err.value.message

@@ -74,6 +74,8 @@ def test_mapserver_resampled_conservatively(tmp_path: Path):
     ("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nfree_thresh: 2\n", 4, "free_thresh"),
     ("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 3\n", 4, "negate"),
     ("image: m.pgm\nresolution: 0.1\n  origin: [0, 0\n", 3, None),
+    ("image: m.pgm\nresolutoin: 0.1\norigin: [0, 0, 0]\n", 2, "resolutoin"),     # misspelt: not ignored
+    ("image: m.pgm\nresolution: 500\norigin: [0, 0, 0]\n", 2, "resolution"),     # 1000 km x 800 km
 ])
 def test_mapserver_errors(tmp_path: Path, text: str, line: int, field):
     _pgm(tmp_path / "m.pgm", _slam_like())

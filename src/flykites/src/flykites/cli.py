@@ -59,6 +59,8 @@ def load_inputs(args):
     if args.random_tasks:
         if args.random_tasks < 0:
             raise InputError("<cli>", "expected K >= 0", field="--random-tasks")
+        if args.tasks is not None and args.tasks.lower() != "none":
+            raise InputError("<cli>", "give --tasks FILE or --random-tasks K, not both", field="--random-tasks")
         tasks = random_tasks(world, args.random_tasks, seed=args.seed)
     if args.robots > 200:
         raise InputError("<cli>", f"at most 200 robots, got {args.robots}", field="--robots")
@@ -171,7 +173,8 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports a bad argument in one line (exit 2), no usage block."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"flykites: error: {self.prog}: {message}\n")
+        command = self.prog[len("flykites"):].strip()        # "run", "world generate"; "" for the top level
+        self.exit(2, f"flykites: error: {command + ': ' if command else ''}{message}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -319,6 +319,9 @@ def diverge_folders(base: str, other: str) -> str:
 
 def diverge(base: str, other: str) -> str:
     """:func:`diverge_folders` for two compare folders, :func:`diverge_runs` for two run folders."""
+    for folder in (base, other):
+        if not os.path.isdir(folder):
+            raise InputError(folder, "no such folder (expected a run folder or a compare folder)")
     folders = [os.path.isdir(os.path.join(f, "runs")) for f in (base, other)]
     if all(folders):
         return diverge_folders(base, other)
