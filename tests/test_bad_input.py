@@ -76,6 +76,9 @@ CASES: Dict[str, Case] = {
     "world_start_in_wall": Case(_world('floorplan ( bitmap "rooms.png" size [20 12 1] pose [10 6 0 0] )\n'
                                        'position ( name "robot_1" pose [0.05 0.05 0 0] )\n'),
                                 ["--world", "{d}/w.world"], "w.world"),
+    "world_negative_range": Case(_world('floorplan ( bitmap "rooms.png" size [20 12 1] pose [10 6 0 0] )\n'
+                                        'position ( name "robot_1" pose [1 1 0 0] ranger ( sensor ( range [0 -5] ) ) )\n'),
+                                 ["--world", "{d}/w.world"], "w.world:2: range"),
     "world_unknown_extension": Case({"w.txt": b"hello\n"}, ["--world", "{d}/w.txt"], "w.txt"),
     "world_missing": Case({}, ["--world", "{d}/nothere.world"], "nothere.world"),
     "png_is_text": Case({"m.png": b"P2 not really\n"}, ["--world", "{d}/m.png"], "m.png"),

@@ -78,6 +78,9 @@ def cmd_run(args) -> int:
         check_bag_path(args.bag, args.out)
     if args.animate and not args.out:
         raise InputError("<cli>", "--animate writes DIR/mission.gif: give --out DIR", field="--animate")
+    if world.sensor_range_m is not None and abs(world.sensor_range_m - config.sensor_range_m) > 1e-9:
+        sys.stderr.write(f"flykites: warning: {args.world} gives its ranger a range of {world.sensor_range_m:g} m; "
+                         f"the mission senses {config.sensor_range_m:g} m (sensor_range_m of the config)\n")
     from .world.tasks import tasks_never_seen
     never = tasks_never_seen(world, tasks, config.robot_radius_m, config.task_visibility_m)
     if never:

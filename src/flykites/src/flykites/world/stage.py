@@ -15,7 +15,8 @@ grey value is >= 250.  Later models with a bitmap add their dark pixels as
 obstacles.  Every top-level model deriving from ``position`` is a robot start
 (one named ``operator`` is the operator's start instead); the first
 ``range [min max]`` (or ``range_max``) of a ranger, sensor or laser gives the
-sensor range.  All other properties and models of Stage's own types are
+world's sensor range (reported by ``world info``; a mission senses the config's
+``sensor_range_m``, and ``flykites run`` warns when the two differ).  All other properties and models of Stage's own types are
 accepted and ignored.
 """
 
@@ -353,10 +354,13 @@ def _sensor_range(wf: WorldFile, entities: Sequence[Entity], depth: int = 0) -> 
         chain = type_chain(wf, entity.type)
         props = effective_props(wf, entity)
         if RANGE_TYPES.intersection(chain):
-            if "range" in props:
-                return props["range"].numbers(2, 2)[1]
-            if "range_max" in props:
-                return props["range_max"].numbers(1, 1)[0]
+            for key, count in (("range", 2), ("range_max", 1)):
+                if key in props:
+                    value = props[key].numbers(count, count)[-1]
+                    if not value > 0:
+                        raise InputError(props[key].path, f"the largest range must be > 0 m, got {value:g}",
+                                         line=props[key].line, field=key)
+                    return value
         if depth < 8:
             found = _sensor_range(wf, effective_children(wf, entity), depth + 1)
             if found is not None:
