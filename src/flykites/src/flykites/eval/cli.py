@@ -132,9 +132,16 @@ def cmd_bench(args) -> int:
     from ..run_folder import check_output_folder
     from .bench import bench
     check_output_folder(args.out)
-    if args.update_benchmarks and not os.path.isfile(args.update_benchmarks):
-        raise InputError(args.update_benchmarks, "no such file (expected BENCHMARKS.md to update)",
-                         field="--update-benchmarks")
+    if args.update_benchmarks:
+        # checked now: the benchmark takes minutes, and its figures go into this file at the end
+        try:
+            with open(args.update_benchmarks, "r", encoding="utf-8") as handle:
+                handle.read()
+        except (OSError, UnicodeDecodeError):
+            raise InputError(args.update_benchmarks, "cannot read it as text (expected BENCHMARKS.md to update)",
+                             field="--update-benchmarks") from None
+        if not os.access(args.update_benchmarks, os.W_OK):
+            raise InputError(args.update_benchmarks, "cannot write it", field="--update-benchmarks")
     report = bench(args.out, update_benchmarks=args.update_benchmarks, quick=args.quick,
                    repeats=_int_arg(args.repeats, "--repeats", 1))
     print(f"wrote {os.path.join(args.out, 'bench.json')}"
