@@ -124,3 +124,11 @@ def test_report_files(tmp_path, capsys):
     # through the command: refused before the two folders are even read
     assert main(["paired", str(tmp_path / "nope1"), str(tmp_path / "nope2"), "--out", str(tmp_path / "adir")]) == 2
     assert "adir: --out: is a folder" in capsys.readouterr().err
+
+
+def test_bench_refuses_to_write_quick_figures_into_the_benchmarks_file(tmp_path, capsys):
+    bench_md = tmp_path / "BENCHMARKS.md"
+    bench_md.write_text("measured figures\n")
+    code = main(["bench", "--quick", "--out", str(tmp_path / "b"), "--update-benchmarks", str(bench_md)])
+    assert code == 2 and "--quick runs small stand-ins" in capsys.readouterr().err
+    assert bench_md.read_text() == "measured figures\n" and not (tmp_path / "b").exists()

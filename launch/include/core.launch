@@ -22,6 +22,15 @@
   <arg name="record_duration" default="6000"/>
   <arg name="input_wait_s" default="0.1" doc="wall seconds an agent's step waits for its pose and radio neighbours"/>
 
+  <!-- Nodes run in ~/.ros: a relative path is taken from the folder roslaunch was
+       started in. '' (and tasks:=none) stay as they are. -->
+  <arg name="pwd" value="$(optenv PWD .)"/>
+  <arg name="world_path" value="$(eval arg('world') if arg('world').startswith('/') else arg('pwd') + '/' + arg('world'))"/>
+  <arg name="tasks_path" value="$(eval arg('tasks') if arg('tasks') in ('', 'none') or arg('tasks').startswith('/') else arg('pwd') + '/' + arg('tasks'))"/>
+  <arg name="out_path" value="$(eval arg('out') if arg('out') == '' or arg('out').startswith('/') else arg('pwd') + '/' + arg('out'))"/>
+  <arg name="events_path" value="$(eval arg('events_out') if arg('events_out') == '' or arg('events_out').startswith('/') else arg('pwd') + '/' + arg('events_out'))"/>
+  <arg name="bag_path" value="$(eval arg('bag') if arg('bag').startswith('/') else arg('pwd') + '/' + arg('bag'))"/>
+
   <param name="/use_sim_time" value="true"/>
   <!-- The nodes load the file by path like the embedded simulator; /flykites/* mirrors it. -->
   <param name="/flykites_config" value="$(arg config)"/>
@@ -30,8 +39,8 @@
   <param name="/actionlib_status_frequency" value="1.0"/>
 
   <node pkg="flykites" type="flykites_sim" name="flykites_sim" output="log">
-    <param name="world" value="$(arg world)"/>
-    <param name="tasks" value="$(arg tasks)"/>
+    <param name="world" value="$(arg world_path)"/>
+    <param name="tasks" value="$(arg tasks_path)"/>
     <param name="robots" value="$(arg robots)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="rate" value="$(arg rate)"/>
@@ -50,7 +59,7 @@
     <node pkg="flykites" type="flykites_operator" name="flykites_operator" output="log">
       <param name="robots" value="$(arg robots)"/>
       <param name="seed" value="$(arg seed)"/>
-      <param name="tasks" value="$(arg tasks)"/>
+      <param name="tasks" value="$(arg tasks_path)"/>
       <param name="input_wait_s" value="$(arg input_wait_s)"/>
     </node>
   </group>
@@ -58,16 +67,16 @@
   <node pkg="flykites" type="flykites_monitor" name="flykites_monitor" output="log" required="true">
     <param name="robots" value="$(arg robots)"/>
     <param name="seed" value="$(arg seed)"/>
-    <param name="out" value="$(arg out)"/>
-    <param name="events_out" value="$(arg events_out)"/>
+    <param name="out" value="$(arg out_path)"/>
+    <param name="events_out" value="$(arg events_path)"/>
     <param name="shutdown_on_done" value="$(arg shutdown_on_done)"/>
     <param name="time_limit_s" value="$(arg time_limit_s)"/>
-    <param name="tasks" value="$(arg tasks)"/>
+    <param name="tasks" value="$(arg tasks_path)"/>
     <param name="world_name" value="$(eval arg('world').split('/')[-1].rsplit('.', 1)[0])"/>
   </node>
 
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(dirname)/../../config/operator.rviz"/>
 
   <node if="$(arg record)" pkg="rosbag" type="record" name="record"
-        args="-O $(arg bag) --duration=$(arg record_duration) --regex '/clock|/world/.*|/flykites/.*|/operator/(odom|ground_truth|flykites/.*)|/robot_[0-9]+/(odom|ground_truth|map|detections|flykites/.*)'"/>
+        args="-O $(arg bag_path) --lz4 --duration=$(arg record_duration) --regex '/clock|/world/.*|/flykites/.*|/operator/(odom|ground_truth|flykites/.*)|/robot_[0-9]+/(odom|ground_truth|map|detections|flykites/.*)'"/>
 </launch>

@@ -137,3 +137,35 @@ def test_roslaunch_command_line_lists_the_nodes():
     for node in ("/flykites_sim", "/flykites_radio", "/operator/flykites_operator", "/flykites_monitor",
                  "/robot_1/flykites_robot", "/robot_3/flykites_robot"):
         assert node in text.split()
+
+
+def test_relative_paths_are_taken_from_where_roslaunch_started(monkeypatch, tmp_path):
+    """Nodes run in ~/.ros, so world:=my.png once meant ~/.ros/my.png and the
+    launch hung without a world; tasks:=none turns the task file off."""
+    monkeypatch.setenv("PWD", str(tmp_path))
+    cfg = load(LAUNCH / "small.launch", "world:=my.png", "tasks:=none", "out:=res/m.json", "bag:=b.bag",
+               "record:=true")
+    assert cfg.params["/flykites_sim/world"].value == str(tmp_path / "my.png")
+    assert cfg.params["/flykites_monitor/out"].value == str(tmp_path / "res" / "m.json")
+    assert cfg.params["/flykites_monitor/events_out"].value == ""
+    record = [n for n in cfg.nodes if n.type == "record"][0]
+    assert "-O %s " % (tmp_path / "b.bag") in record.args
+    for name in ("/flykites_sim/tasks", "/operator/flykites_operator/tasks", "/flykites_monitor/tasks"):
+        assert cfg.params[name].value == "none"
+    absolute = load(LAUNCH / "small.launch", "world:=/data/w.png", "tasks:=/data/w.tasks.yaml")
+    assert absolute.params["/flykites_sim/world"].value == "/data/w.png"
+    assert absolute.params["/flykites_sim/tasks"].value == "/data/w.tasks.yaml"
+
+
+def test_the_task_parameter_none_means_no_tasks():
+    from flykites.ros.common import tasks_param
+
+    class Params:
+        def __init__(self, value):
+            self.value = value
+
+        def get_param(self, name, default=None):
+            return self.value
+
+    assert [tasks_param(Params(v)) for v in ("", "none", "None", None, "/w.tasks.yaml")] == \
+        ["", "", "", "", "/w.tasks.yaml"]

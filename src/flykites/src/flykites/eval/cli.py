@@ -132,6 +132,9 @@ def cmd_bench(args) -> int:
     from ..run_folder import check_output_folder
     from .bench import bench
     check_output_folder(args.out)
+    if args.update_benchmarks and args.quick:
+        raise InputError("<cli>", "--quick runs small stand-ins, not the benchmarks: they would replace "
+                                  "the measured figures in the file", field="--update-benchmarks")
     if args.update_benchmarks:
         # checked now: the benchmark takes minutes, and its figures go into this file at the end
         try:

@@ -58,6 +58,12 @@ def config_from_dict(values: Dict[str, Any], source: str = "/flykites") -> Confi
     return Config(**out).validate(source)
 
 
+def tasks_param(rospy) -> str:
+    """The ``~tasks`` file, or "" for none (``tasks:=none`` as in ``flykites run``)."""
+    path = str(rospy.get_param("~tasks", "") or "")
+    return "" if path.strip().lower() in ("", "none") else path
+
+
 def config_param(rospy) -> Config:
     """The mission :class:`Config` (see the module docstring for the lookup order)."""
     path = rospy.get_param("~config", rospy.get_param("/flykites_config", ""))

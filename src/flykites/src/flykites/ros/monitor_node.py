@@ -224,6 +224,7 @@ class MonitorNode:
 
         import flykites_msgs.msg as fm
 
+        from .common import tasks_param
         from .convert_extra import NumpyOccupancyGrid, grid_array_np, grid_geometry
 
         self.rospy = rospy
@@ -244,7 +245,7 @@ class MonitorNode:
             p = rospy.wait_for_message("/world/start", PointStamped).point
             start = (p.x, p.y)
         tasks = []
-        tasks_path = rospy.get_param("~tasks", "")
+        tasks_path = tasks_param(rospy)
         if tasks_path:
             from flykites.world.tasks import load_tasks
             tasks = load_tasks(tasks_path)

@@ -133,7 +133,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
 
     import rospy
 
-    from .common import build_agents, config_param, robot_names
+    from .common import build_agents, config_param, robot_names, tasks_param
     from .robot_node import setup_from_ros
 
     rospy.init_node("flykites_operator", argv=list(sys.argv if argv is None else argv))
@@ -141,7 +141,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     robots = robot_names(rospy.get_param("~robots", 8))
     setup = setup_from_ros(rospy, robots)
     agents = build_agents(rospy.get_param("~method", "flykites"), setup, config, int(rospy.get_param("~seed", 0)),
-                          rospy.get_param("~tasks", ""))
+                          tasks_param(rospy))
     OperatorNode(rospy, agents[OPERATOR], setup, config, float(rospy.get_param("~map_period_s", 1.0)),
                  input_wait_s=float(rospy.get_param("~input_wait_s", 0.1)))
     rospy.spin()

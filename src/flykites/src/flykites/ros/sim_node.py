@@ -468,7 +468,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     from flykites.world.model import load_world
     from flykites.world.tasks import load_tasks
 
-    from .common import config_param, robot_names
+    from .common import config_param, robot_names, tasks_param
 
     rospy.init_node("flykites_sim", argv=list(sys.argv if argv is None else argv))
     config = config_param(rospy)
@@ -477,7 +477,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
                        image_resolution=float(image_res) if image_res not in (None, "") else None)
     robots = robot_names(rospy.get_param("~robots", 8))
     external = robot_names(len(robots) + int(rospy.get_param("~external_robots", 0)))[len(robots):]
-    tasks_path = rospy.get_param("~tasks", "")
+    tasks_path = tasks_param(rospy)
     tasks = [(t.id, t.location) for t in load_tasks(tasks_path, world)] if tasks_path else []
     publish_clock = bool(rospy.get_param("~publish_clock", True))
     node = SimNode(rospy, world, config, robots, tasks, float(rospy.get_param("~rate", 10.0)),
