@@ -48,3 +48,17 @@ def test_a_misspelt_method_stops_compare_before_any_run(rooms_png, tmp_path, cap
     err = capsys.readouterr().err
     assert "--methods: unknown method 'opdm'; did you mean 'op-dm'?" in err
     assert not out.exists()
+
+
+def test_a_closed_output_pipe_loses_no_run(rooms_png, tmp_path):
+    """``flykites run ... | head -1``: the reader leaves early; the run folder
+    is still written and no traceback is printed."""
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "flykites.cli", "run", "--world", str(rooms_png), "--robots", "2",
+                             "--method", "full-comm", "--time-limit", "60", "--quiet", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()                        # nobody reads the summary
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0, err
+    assert "Traceback" not in err
+    assert json.loads((out / "metrics.json").read_text())["robots"] == 2

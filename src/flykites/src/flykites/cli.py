@@ -95,9 +95,11 @@ def cmd_run(args) -> int:
                          tasks=tasks, time_limit_s=args.time_limit, progress=not args.quiet,
                          faults=faults)
     m = result.metrics
+    if args.out:
+        # Written before anything is printed: a closed pipe (``| head``) must not lose the run.
+        write_run_outputs(args.out, result, bag=args.bag)
     print(summary_text(m))
     if args.out:
-        write_run_outputs(args.out, result, bag=args.bag)
         print(f"wrote {args.out}/metrics.json, events.jsonl, trajectories.npz, map.png, coverage.png, tasks.png, "
               f"report.html")
         if getattr(args, "animate", False):
@@ -212,6 +214,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("flykites: interrupted\n")
         return 130
+    except BrokenPipeError:
+        # The reader of our output went away (``| head``): stop quietly, as other tools do.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":
