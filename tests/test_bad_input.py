@@ -165,6 +165,8 @@ CASES.update({
     "image_metres_per_pixel_huge": Case({"rooms.png": ROOMS}, W + ["--resolution", "50"], "rooms.png: resolution"),
     "tasks_and_random_tasks": Case({"rooms.png": ROOMS, "t.yaml": GOOD_TASKS},
                                    W + ["--tasks", "{d}/t.yaml", "--random-tasks", "2"], "not both"),
+    "resolution_for_a_world_file": Case(_world('floorplan ( bitmap "rooms.png" size [20 12 1] pose [10 6 0 0] )\n'),
+                                        ["--world", "{d}/w.world", "--resolution", "0.05"], "--resolution"),
     "seed_negative": Case({"rooms.png": ROOMS}, W + ["--seed", "-1"], "--seed"),
     "bag_is_a_folder": Case({"rooms.png": ROOMS, "b.bag/x": b""}, W + ["--bag", "{d}/b.bag"],
                             "b.bag: --bag: is a folder"),

@@ -49,6 +49,9 @@ def load_inputs(args):
     from .world.model import load_world
     from .world.tasks import load_tasks, random_tasks
     config = load_config(args.config)
+    if args.resolution is not None and os.path.splitext(args.world)[1].lower() not in (".png", ".pgm"):
+        raise InputError("<cli>", "applies to .png/.pgm maps only (a .world gives its size in metres, "
+                                  "a map_server .yaml its resolution)", field="--resolution")
     world = load_world(args.world, resolution=config.resolution_m, image_resolution=args.resolution)
     tasks_path = args.tasks
     if tasks_path is None:
