@@ -62,3 +62,13 @@ def test_a_closed_output_pipe_loses_no_run(rooms_png, tmp_path):
     assert proc.wait(timeout=120) == 0, err
     assert "Traceback" not in err
     assert json.loads((out / "metrics.json").read_text())["robots"] == 2
+
+
+def test_a_world_ranger_range_other_than_the_configs_is_warned_of(rooms_png, tmp_path, capsys):
+    world = tmp_path / "w.world"
+    world.write_text('floorplan ( bitmap "%s" size [20 12 1] pose [10 6 0 0] )\n'
+                     'position ( name "robot_1" pose [1 1 0 0] ranger ( sensor ( range [0 20] ) ) )\n' % rooms_png)
+    assert main(["run", "--world", str(world), "--robots", "1", "--method", "full-comm", "--tasks", "none",
+                 "--time-limit", "5", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "gives its ranger a range of 20 m; the mission senses 10 m" in err

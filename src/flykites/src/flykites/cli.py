@@ -70,6 +70,18 @@ def load_inputs(args):
     return world, tasks, config
 
 
+def warn_about_inputs(world_path: str, world, tasks, config) -> None:
+    """Inputs that are valid but will not do what a user may expect (stderr)."""
+    from .world.tasks import tasks_never_seen
+    if world.sensor_range_m is not None and abs(world.sensor_range_m - config.sensor_range_m) > 1e-9:
+        sys.stderr.write(f"flykites: warning: {world_path} gives its ranger a range of {world.sensor_range_m:g} m; "
+                         f"the mission senses {config.sensor_range_m:g} m (sensor_range_m of the config)\n")
+    never = tasks_never_seen(world, tasks, config.robot_radius_m, config.task_visibility_m)
+    if never:
+        sys.stderr.write(f"flykites: warning: no robot can ever see task(s) {', '.join(map(str, never))} "
+                         f"from where it can drive: the mission will run to its time limit\n")
+
+
 def cmd_run(args) -> int:
     from .run_folder import check_bag_path, check_run_folder
     from .sim.mission import run_mission
@@ -81,14 +93,7 @@ def cmd_run(args) -> int:
         check_bag_path(args.bag, args.out)
     if args.animate and not args.out:
         raise InputError("<cli>", "--animate writes DIR/mission.gif: give --out DIR", field="--animate")
-    if world.sensor_range_m is not None and abs(world.sensor_range_m - config.sensor_range_m) > 1e-9:
-        sys.stderr.write(f"flykites: warning: {args.world} gives its ranger a range of {world.sensor_range_m:g} m; "
-                         f"the mission senses {config.sensor_range_m:g} m (sensor_range_m of the config)\n")
-    from .world.tasks import tasks_never_seen
-    never = tasks_never_seen(world, tasks, config.robot_radius_m, config.task_visibility_m)
-    if never:
-        sys.stderr.write(f"flykites: warning: no robot can ever see task(s) {', '.join(map(str, never))} "
-                         f"from where it can drive: the mission will run to its time limit\n")
+    warn_about_inputs(args.world, world, tasks, config)
     faults = None
     if args.faults:
         from .sim.faults import check_schedule, load_faults
