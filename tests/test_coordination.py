@@ -127,3 +127,29 @@ def test_the_messengers_return_is_due_within_the_latency_bound():
                          config.replace(messenger_slack_s=float("inf")))
     assert loose.return_event.time_s > deadline + 30.0
 
+
+
+def test_eq6_checks_the_way_back_after_the_meeting_when_the_operator_is_off_the_map():
+    """With the operator's place not linked on the merged map, the check
+    "can either robot still reach the operator in time after the planned
+    meeting?" once passed unexamined (an infinite way counted as fitting):
+    no messenger until T^_h was nearly spent.  It now uses the same estimate
+    as the messenger's arrival."""
+    nav = two_rooms()
+    here = (1.0, 1.0)
+    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(3.0, 3.0), goal=(3.0, 3.0),
+                        size=10, gain=40.0)
+    config = Config()
+    operator = (7.0, 2.0)                    # behind the wall on this map
+    now = 100.0
+    # 35 s of T^_h left: not yet urgent (that is < T_h / 2).  The pair meets at
+    # (3, 3) at 120 s; from there the estimate home is 2 x 4.1 m at 0.6 m/s
+    # x 1.15 = 15.8 s, so 120 + 3 + 15.8 s is past the deadline of 135 s.
+    last_return = now - 25.0
+    decision = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": last_return}, {},
+                            operator, config)
+    assert decision.return_event is not None
+    assert math.isfinite(decision.return_event.time_s) and math.isfinite(decision.meet_time_s)
+    # with time to spare the same meeting needs no messenger
+    calm = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": now}, {}, operator, config)
+    assert calm.return_event is None

@@ -107,29 +107,33 @@ def next_meeting(nav: NavGraph, frontiers: Sequence[Frontier], here: Point, now_
             return decision
         # Return rule (eq. 6): can either robot still reach the operator in
         # time after the planned meeting?
-        back = home.distance_to(decision.meet_point) / speed * slack if home is not None else math.inf
-        if decision.meet_time_s + EXCHANGE_S + back <= deadline or not math.isfinite(back):
+        back = _way_home_s(home, decision.meet_point, operator_point, speed, slack)
+        if decision.meet_time_s + EXCHANGE_S + back <= deadline:
             return decision
     # Either the check failed, or so little of T^_h is left that no useful
     # meeting fits before it (a careful reading: waiting for the check to
     # fail only idles the pair), or the pair has task news: the planner
     # becomes the messenger now.
-    to_op = home.distance_to(here) / speed * slack if home is not None else math.inf
-    if not math.isfinite(to_op):
-        # The operator's last known place is not linked to us on the merged
-        # map (it walked into a part this pair has not seen): estimate the
-        # way home as UNKNOWN_WAY_FACTOR x the straight line.  An infinite
-        # arrival would make T^_h infinite and every later meeting of the
-        # fleet planned at t = inf.
-        to_op = math.hypot(here[0] - operator_point[0], here[1] - operator_point[1]) \
-            * UNKNOWN_WAY_FACTOR / speed * slack
-    arrival = now_s + to_op
+    arrival = now_s + _way_home_s(home, here, operator_point, speed, slack)
     ret = PlanEvent("return", "operator", tuple(operator_point), arrival)
     events_i2 = sorted(list(events_i) + [ret], key=lambda e: e.time_s)
     new_deadline = max(deadline, arrival + config.return_latency_s)
     decision = _solve(nav, frontiers, chosen, here, now_s, events_i2, events_j, new_deadline, config, plans,
                       return_event=ret, return_by=deadline + config.messenger_slack_s)
     return decision
+
+
+def _way_home_s(home, start: Point, operator_point: Point, speed: float, slack: float) -> float:
+    """Travel time [s] from ``start`` to the operator's last known place on the
+    merged map (``home``: its distance field, or None).  When that place is not
+    linked to ``start`` on the map (the operator walked into a part this pair
+    has not seen), UNKNOWN_WAY_FACTOR x the straight line: an infinite time
+    would make T^_h infinite and every later meeting of the fleet planned at
+    t = inf, and it passed eq. 6's check after the meeting unexamined."""
+    metres = home.distance_to(start) if home is not None else math.inf
+    if not math.isfinite(metres):
+        metres = math.hypot(start[0] - operator_point[0], start[1] - operator_point[1]) * UNKNOWN_WAY_FACTOR
+    return metres / speed * slack
 
 
 def _solve(nav: NavGraph, frontiers: Sequence[Frontier], chosen: List[int], here: Point, now_s: float,
