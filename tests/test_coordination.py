@@ -20,6 +20,14 @@ def two_rooms() -> NavGraph:
     return NavGraph(m, RES, (0.0, 0.0), radius_m=0.15)
 
 
+def operator_behind_the_wall():
+    """(nav, pair's place, one frontier, operator's place): the pair in the left
+    of :func:`two_rooms`, the operator in the right room, not linked on this map."""
+    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(3.0, 3.0), goal=(3.0, 3.0),
+                        size=10, gain=40.0)
+    return two_rooms(), (1.0, 1.0), frontier, (7.0, 2.0)
+
+
 def corridor_pair(frontier_x: float):
     """A 30 m x 2 m known-free corridor: the pair at x = 5 m, the operator at
     x = 1 m, one frontier (gain 40) at ``frontier_x``."""
@@ -49,12 +57,8 @@ def test_an_operator_off_the_merged_map_gives_a_finite_return():
     """The operator walked where the pair has not mapped (the other room):
     the messenger's arrival was once inf, T^_h became inf with it, and the
     whole fleet planned its meetings at t = inf (a soak deadlock)."""
-    nav = two_rooms()
-    here = (1.0, 1.0)
-    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(3.0, 3.0), goal=(3.0, 3.0),
-                        size=10, gain=40.0)
+    nav, here, frontier, operator = operator_behind_the_wall()
     config = Config()
-    operator = (7.0, 2.0)                    # behind the wall on this map
     now = 100.0
     last_return = now - config.return_latency_s + 5.0   # T^_h nearly spent: a messenger is due
     decision = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": last_return}, {},
@@ -135,12 +139,8 @@ def test_eq6_checks_the_way_back_after_the_meeting_when_the_operator_is_off_the_
     meeting?" once passed unexamined (an infinite way counted as fitting):
     no messenger until T^_h was nearly spent.  It now uses the same estimate
     as the messenger's arrival."""
-    nav = two_rooms()
-    here = (1.0, 1.0)
-    frontier = Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=(3.0, 3.0), goal=(3.0, 3.0),
-                        size=10, gain=40.0)
+    nav, here, frontier, operator = operator_behind_the_wall()
     config = Config()
-    operator = (7.0, 2.0)                    # behind the wall on this map
     now = 100.0
     # 35 s of T^_h left: not yet urgent (that is < T_h / 2).  The pair meets at
     # (3, 3) at 120 s; from there the estimate home is 2 x 4.1 m at 0.6 m/s
