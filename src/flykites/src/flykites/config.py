@@ -89,13 +89,13 @@ class Config:
     def validate(self, source: str = "<config>",
                  lines: Optional[Dict[Any, int]] = None) -> "Config":
         """Check ranges; raise :class:`InputError` naming the field (and line)."""
+        def where(name: str) -> Optional[int]:
+            return line_of(lines, (name,)) if lines else None
+
         positive = [f.name for f in fields(self)
                     if f.name not in ("coverage_goal", "meeting_solver", "nav_slack", "max_relay_fraction",
                                       "messenger_slack_s", "near_frontier_m", "speed_spread", "walk_margin_s")
                     and f.type not in ("bool", bool)]
-        def where(name: str) -> Optional[int]:
-            return line_of(lines or {}, (name,)) if lines else None
-
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, float) and (math.isnan(value) or
@@ -105,30 +105,28 @@ class Config:
         for name in positive:
             value = getattr(self, name)
             if not value > 0:
-                raise InputError(source, f"must be > 0, got {value!r}",
-                                 line=line_of(lines or {}, (name,)) if lines else None,
-                                 field=name)
+                raise InputError(source, f"must be > 0, got {value!r}", line=where(name), field=name)
         if not 0.0 < self.coverage_goal <= 1.0:
             raise InputError(source, "must be in (0, 1]", field="coverage_goal",
-                             line=line_of(lines or {}, ("coverage_goal",)) if lines else None)
+                             line=where("coverage_goal"))
         if not 0.0 < self.max_relay_fraction <= 1.0:
             raise InputError(source, "must be in (0, 1]", field="max_relay_fraction",
-                             line=line_of(lines or {}, ("max_relay_fraction",)) if lines else None)
+                             line=where("max_relay_fraction"))
         if not self.messenger_slack_s >= 0.0:
             raise InputError(source, "must be >= 0", field="messenger_slack_s",
-                             line=line_of(lines or {}, ("messenger_slack_s",)) if lines else None)
+                             line=where("messenger_slack_s"))
         if not self.near_frontier_m >= 0.0:
             raise InputError(source, "must be >= 0 (0: off)", field="near_frontier_m",
-                             line=line_of(lines or {}, ("near_frontier_m",)) if lines else None)
+                             line=where("near_frontier_m"))
         if not self.walk_margin_s >= 0.0:
             raise InputError(source, "must be >= 0", field="walk_margin_s",
-                             line=line_of(lines or {}, ("walk_margin_s",)) if lines else None)
+                             line=where("walk_margin_s"))
         if not 0.0 <= self.speed_spread < 0.5:
             raise InputError(source, "must be in [0, 0.5) (0: off)", field="speed_spread",
-                             line=line_of(lines or {}, ("speed_spread",)) if lines else None)
+                             line=where("speed_spread"))
         if self.nav_slack < 1.0:
             raise InputError(source, "must be >= 1", field="nav_slack",
-                             line=line_of(lines or {}, ("nav_slack",)) if lines else None)
+                             line=where("nav_slack"))
         if not MIN_RESOLUTION_M <= self.resolution_m <= MAX_RESOLUTION_M:
             # finer grids cost memory and time as 1 / cell^2; coarser ones cannot hold a corridor
             raise InputError(source, f"must be in [{MIN_RESOLUTION_M:g}, {MAX_RESOLUTION_M:g}] m (one grid cell), "
@@ -138,7 +136,7 @@ class Config:
                              field="plan_stride_cells", line=where("plan_stride_cells"))
         if self.meeting_solver not in ("tsptw", "mip"):
             raise InputError(source, "expected 'tsptw' or 'mip'", field="meeting_solver",
-                             line=line_of(lines or {}, ("meeting_solver",)) if lines else None)
+                             line=where("meeting_solver"))
         return self
 
     def replace(self, **changes: Any) -> "Config":

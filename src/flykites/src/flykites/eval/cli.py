@@ -39,9 +39,7 @@ def parse_seeds(text: str) -> List[int]:
         raise InputError("<cli>", f"expected N, a,b,c or a-b, got {text!r}", field="--seeds") from None
     if not seeds:
         raise InputError("<cli>", f"no seeds in {text!r}", field="--seeds")
-    if min(seeds) < 0:
-        raise InputError("<cli>", f"seeds are whole numbers >= 0, got {min(seeds)} in {text!r}", field="--seeds")
-    return seeds
+    return seeds            # compare() refuses negative seeds
 
 
 def parse_methods(text: str) -> List[str]:

@@ -315,6 +315,7 @@ class SimNode:
             self.rospy.logwarn("flykites_sim: t=%.1f s: no step from %s within %.1f s", t, ", ".join(late),
                                timeout_s)
         return ok
+
     def _on_external_pose(self, msg, name: str) -> None:
         p = msg.pose.pose.position
         self.external_xy[name] = (float(p.x), float(p.y))

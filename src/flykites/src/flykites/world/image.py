@@ -50,6 +50,17 @@ def read_grey(path: str, line: Optional[int] = None, field: Optional[str] = None
     return grey
 
 
+def check_image_area(path: str, shape: Tuple[int, int], m_per_pixel: float, line: Optional[int] = None) -> None:
+    """Refuse an image of ``shape`` (rows, columns) pixels whose area at
+    ``m_per_pixel`` exceeds MAX_AREA_M2, the bound of a Stage world's size (a
+    wrong scale would otherwise allocate gigabytes)."""
+    area_m2 = shape[0] * shape[1] * m_per_pixel ** 2
+    if area_m2 > MAX_AREA_M2:
+        raise InputError(path, f"{shape[1]} x {shape[0]} pixels at {m_per_pixel:g} m/pixel cover "
+                               f"{area_m2:.0f} m^2, more than {MAX_AREA_M2:g} m^2 (expected the metres per "
+                               "pixel of the map)", line=line, field="resolution")
+
+
 def open_free(free: np.ndarray) -> np.ndarray:
     """3x3 binary opening of the free space (removes thin laser streaks)."""
     return ndimage.binary_opening(free, structure=np.ones((3, 3), dtype=bool))
@@ -70,11 +81,7 @@ def load_image_world(path: str, resolution: float = 0.1, image_resolution: float
         raise InputError("<cli>", f"image resolution must be a finite number > 0, got {image_resolution!r}",
                          field="image_resolution")
     grey = read_grey(path)
-    area_m2 = grey.shape[0] * grey.shape[1] * image_resolution ** 2
-    if area_m2 > MAX_AREA_M2:       # the same bound as a Stage world's size
-        raise InputError(path, f"{grey.shape[1]} x {grey.shape[0]} pixels at {image_resolution:g} m/pixel "
-                               f"cover {area_m2:.0f} m^2, more than {MAX_AREA_M2:g} m^2 "
-                               "(expected the metres per pixel of the map)", field="resolution")
+    check_image_area(path, grey.shape, image_resolution)
     clean = os.path.splitext(path)[1].lower() == ".pgm"
     occ = raster.resample_occupied(image_occupied(grey, clean), image_resolution,
                                    image_resolution, resolution)

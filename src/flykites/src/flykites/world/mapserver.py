@@ -15,8 +15,8 @@ from typing import Any, Dict, Tuple
 from ..errors import InputError, did_you_mean
 from ..yamlio import line_of, load_yaml
 from . import raster
-from .image import read_grey
-from .model import MAX_AREA_M2, World, bottom_left_start
+from .image import check_image_area, read_grey
+from .model import World, bottom_left_start
 
 REQUIRED = ("image", "resolution", "origin")
 KNOWN = REQUIRED + ("negate", "occupied_thresh", "free_thresh", "mode")   # map_server's keys
@@ -65,10 +65,7 @@ def load_mapserver(path: str, resolution: float = 0.1) -> World:
 
     image_path = image if os.path.isabs(image) else os.path.join(os.path.dirname(path), image)
     grey = read_grey(image_path, source=path, **where("image")).astype(float)
-    area_m2 = grey.shape[0] * grey.shape[1] * map_res ** 2
-    if area_m2 > MAX_AREA_M2:
-        raise InputError(path, f"the image covers {area_m2:.0f} m^2 at this resolution, more than "
-                               f"{MAX_AREA_M2:g} m^2 (expected metres per pixel)", **where("resolution"))
+    check_image_area(path, grey.shape, map_res, line=where("resolution")["line"])
     p = grey / 255.0 if negate else (255.0 - grey) / 255.0
     free = p < free_t  # unknown and occupied are both obstacles in the truth
     occ = raster.resample_occupied(raster.image_to_world_rows(~free), map_res, map_res, resolution)
