@@ -28,6 +28,7 @@ def test_shipped_config_equals_defaults():
     ("resolution_m: 0.001\n", 1, "resolution_m"),        # a 650 x 570 m map of 1 mm cells
     ("resolution_m: 5\n", 1, "resolution_m"),
     ("plan_stride_cells: 100000\n", 1, "plan_stride_cells"),
+    ("sensor_range_m: 10\ndt_s: 2.0\n", 2, "dt_s"),          # steps longer than the heartbeat's 1.6 s limit
 ])
 def test_bad_values_name_file_line_and_field(tmp_path, text, line, field):
     path = tmp_path / "bad.yaml"

@@ -1071,3 +1071,40 @@ def test_a_robot_leaves_a_role_of_a_chain_that_a_newer_chain_of_its_task_leaves_
     member.now = 1710.0
     member._absorb(DataExchange("robot_2", 1710.0, relays=tuple(old.values()) + new))
     assert member.role == new[1]
+
+
+def _silent_partner_run(first_heard_s: float, until_s: float) -> FlyKitesRobot:
+    """robot_4 with a meeting with robot_3 at 20 s; robot_3 stands in link from
+    ``first_heard_s`` on, its last packet then, and sends nothing after (a
+    node that died while its body, and so its place on the radio, stayed)."""
+    from flykites.agents.interface import Observation, Pose
+    from flykites.agents.packets import DataExchange, PlanEvent
+    r = robot("robot_4", "robot_3", "robot_5")
+    r.plan = [PlanEvent("meet", "robot_3", (1.0, 1.0), 20.0)]
+    hello = robot("robot_3", "robot_2", "robot_4")
+    hello.now = first_heard_s
+    out: list = []
+    hello._send_data("robot_4", out)
+    t = 0.0
+    while t <= until_s:
+        inbox = [a.packet for a in out] if t == first_heard_s else []
+        neighbours = frozenset({"robot_3"}) if t >= first_heard_s else frozenset()
+        r.step(Observation(t, Pose(1.0, 1.0, 0.0), neighbours=neighbours, inbox=inbox))
+        t += 0.5
+    assert any(isinstance(a.packet.body, DataExchange) for a in out)
+    return r
+
+
+def test_a_partner_in_link_that_never_answers_is_given_up():
+    r = _silent_partner_run(first_heard_s=0.0, until_s=400.0)
+    kinds = [e.kind for e in r.log.drain()]
+    assert kinds.count("meeting_missed") >= 3 and "partner_lost" in kinds
+    assert r.pred == ""                                  # left; it goes home to be put back into the ring
+
+
+def test_a_partner_silent_for_one_handshake_only_is_asked_again():
+    """Just come into link and busy with its other neighbour: no miss yet."""
+    r = _silent_partner_run(first_heard_s=10.0, until_s=40.0)
+    kinds = [e.kind for e in r.log.drain()]
+    assert "handshake_timeout" in kinds and "meeting_missed" not in kinds
+    assert r.pred == "robot_3"

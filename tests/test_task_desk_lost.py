@@ -525,3 +525,39 @@ def test_a_relay_whose_down_neighbour_is_not_at_its_anchor_waits_for_the_16_t_h_
     # robot_4 heard of every 30 s until just before the 16 T_h limit, but away from its anchor
     holds_anchor(op, "robot_4", (5.0, 1.0), 40.0, 10.0 + 16.0 * t_h - 60.0)
     assert rec.status == "assigned" and "robot_3" not in op.desk.lost_robots()
+
+
+def test_the_desk_looks_for_broken_chains_every_10_s_of_mission_time_whatever_the_step(monkeypatch):
+    """ROS timers do not land on multiples of 0.5 s; a 0.75 s step hit the
+    old every-10-s test (``int(now * 2) % 20 == 0``) in only 40 of 60 windows."""
+    for step_s, offset_s in ((0.5, 0.0), (0.75, 0.0), (1.0, 0.3), (0.5, 0.13)):
+        op = operator_at(0.0)
+        calls = []
+        monkeypatch.setattr(op.desk, "_replan_broken", lambda: calls.append(op.now))
+        k = 0
+        while offset_s + k * step_s < 600.0:
+            op.now = offset_s + k * step_s
+            op.desk.tick()
+            k += 1
+        windows = {int(t // 10.0) for t in calls}
+        assert len(calls) == len(windows) == 60, (step_s, offset_s, len(calls))
+
+
+def test_the_operator_refuses_a_task_duration_that_is_not_a_positive_finite_number():
+    op = operator_at(0.0)
+    op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=0.0))
+    for bad in (0.0, -5.0, float("nan"), float("inf")):
+        assert not op.desk.confirm_task(7, bad), bad
+        assert op.desk.tasks[7].status == "received"
+    assert op.desk.confirm_task(7, 45.0) and op.desk.tasks[7].duration_s == 45.0
+    for bad in (0.0, float("nan"), float("inf")):
+        assert not op.desk.set_task_duration(7, bad), bad
+    assert op.desk.tasks[7].duration_s == 45.0
+
+
+def test_the_operator_refuses_a_walk_to_a_point_that_is_not_finite():
+    op = operator_at(0.0)
+    before = op.target
+    assert not op.set_target((float("nan"), 1.0)) and not op.set_target((1.0, float("inf")))
+    assert op.target == before
+    assert op.set_target((2.0, 2.0)) and op.target == (2.0, 2.0)

@@ -16,6 +16,7 @@ from .yamlio import line_of, load_yaml
 MIN_RESOLUTION_M = 0.01        # grid cell bounds [m]
 MAX_RESOLUTION_M = 1.0
 MAX_PLAN_STRIDE_CELLS = 50     # path lattice spacing bound [cells]
+MAX_DT_S = 1.0                 # engine step bound [s]: the protocol's timers need finer steps
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,11 @@ class Config:
             # finer grids cost memory and time as 1 / cell^2; coarser ones cannot hold a corridor
             raise InputError(source, f"must be in [{MIN_RESOLUTION_M:g}, {MAX_RESOLUTION_M:g}] m (one grid cell), "
                                      f"got {self.resolution_m!r}", field="resolution_m", line=where("resolution_m"))
+        if self.dt_s > MAX_DT_S:
+            # The protocol's timers count in steps of this size: the chain's
+            # heartbeat breaks after 1.6 s without a ping (agents/task_desk.py).
+            raise InputError(source, f"must be at most {MAX_DT_S:g} s (one engine step), got {self.dt_s!r}",
+                             field="dt_s", line=where("dt_s"))
         if self.plan_stride_cells > MAX_PLAN_STRIDE_CELLS:
             raise InputError(source, f"must be at most {MAX_PLAN_STRIDE_CELLS} cells, got {self.plan_stride_cells}",
                              field="plan_stride_cells", line=where("plan_stride_cells"))

@@ -280,6 +280,8 @@ class FlyKitesOperator:
         goal, and the desk's walks along a relay topology, which give the
         place of the chain member next to the operator as ``link_to``)."""
         target = (float(target[0]), float(target[1]))
+        if not all(math.isfinite(v) for v in target):
+            return False   # the rviz goal or the move service passed NaN or inf
         self._walk_link_to = None if link_to is None else (float(link_to[0]), float(link_to[1]))
         self.target = target
         self.state = OperatorState(self.here, target, self.now)

@@ -37,6 +37,11 @@ Point = Tuple[float, float]
 
 EARLY_S = 120.0           # a planned meeting may start this early if the partner is already in range
 HANDSHAKE_TIMEOUT_S = 15.0
+# A partner in link without a hole that sent nothing for this long is not busy with its other
+# neighbour (that takes seconds) but gone: its node died while its body, and so
+# its place on the radio, stayed (ROS).  A handshake with it that times out
+# counts as a missed meeting, so it is given up after GIVE_UP_MISSES.
+SILENT_PARTNER_S = 2 * HANDSHAKE_TIMEOUT_S
 SPARE_VISIT_S = 30.0     # a robot with time to spare before a meeting visits the operator at most this often
 VISIT_GAP_S = 5.0        # contacts with the operator this close together are one visit (one "return" logged)
 SPONTANEOUS_COOLDOWN_S = 30.0
@@ -107,6 +112,7 @@ class FlyKitesRobot(RelayRole, OperatorSearch):
         self.map_sent: Dict[str, Tuple[int, float]] = {}   # receiver -> (map version, stamp) of the last packet carrying our map
         self.heard: Dict[str, float] = {}          # newest data stamp received from each agent
         self.partner_heard: Dict[str, float] = {}  # newest of our stamps each agent says it holds
+        self.last_heard: Dict[str, float] = {}     # agent -> when a packet of it last reached us
         self.prev_neighbours: frozenset = frozenset()
         self.link_since: Dict[str, float] = {}   # agent in link -> since when, without a hole (base.link_runs)
         self.together: Dict[str, bool] = {}   # still in range since our last meeting (not yet parted, IV)
@@ -303,6 +309,7 @@ class FlyKitesRobot(RelayRole, OperatorSearch):
     def _on_packet(self, packet: Packet, obs: Observation, actions: List) -> None:
         body = packet.body
         src = packet.src
+        self.last_heard[src] = self.now
         if isinstance(body, DataExchange):
             told_s = self.operator.stamp_s
             self._absorb(body)
@@ -517,7 +524,10 @@ class FlyKitesRobot(RelayRole, OperatorSearch):
                 return   # adopted already; the partner will catch up or miss it
             self.log.add(self.now, "handshake_timeout", partner=partner)
             st = self.states.get(partner)
-            if hs.event in self.plan and st is not None and st.stamp_s >= hs.started_s and \
+            if hs.event in self.plan and self.now - max(self.last_heard.get(partner, -math.inf),
+                                                 self.link_since.get(partner, self.now)) > SILENT_PARTNER_S:
+                self._missed(hs.event)   # in link all along but silent: gone, not busy
+            elif hs.event in self.plan and st is not None and st.stamp_s >= hs.started_s and \
                     not any(e.kind == "meet" and e.partner == self.name for e in st.plan):
                 # The partner is here, talks, but has no meeting with us (its
                 # ring view differs from ours): count it as a miss, so such a

@@ -49,12 +49,24 @@ from .ring_transitions import RingTransitions
 from .task_record import NOTICE_S, Point, TaskRecord
 
 PING_TIMEOUT_S = 1.6      # a gap in the chain's heartbeat longer than this is a break
+REPLAN_CHECK_S = 10.0     # how often tick() looks for chains to re-plan (lost members)
 TIGHT_LINK_MARGIN = 0.7   # ... and within 70 % once the chain has dropped pings (flaky links)
 # sep takes exploration as over when the operator's map did not grow for this
 # many T_h while this share of the fleet brought its data (see _exploration_over).
 SEP_QUIET_T_H = 5.0
 SEP_QUIET_SHARE = 0.5
 
+
+
+def _valid_duration(duration_s: Optional[float], none_ok: bool = False) -> bool:
+    """A task duration T_k the operator may give: a finite number of seconds > 0."""
+    if duration_s is None:
+        return none_ok
+    try:
+        value = float(duration_s)
+    except (TypeError, ValueError):
+        return False
+    return math.isfinite(value) and value > 0.0
 
 @dataclass(frozen=True)
 class DeskOptions:
@@ -85,11 +97,15 @@ class TaskDesk(LostRobotWatch, RingTransitions):
         self.quiet_since_s = 0.0         # ... when that was ...
         self.quiet_visitors: Set[str] = set()   # ... and who brought data since without growing it
         self.exploration_over_s: Optional[float] = None   # sep: when it took exploration as over
+        self.next_replan_check_s = 0.0   # when tick() next looks for broken chains to re-plan
 
     # -- the human's actions (the scripted operator and the rviz GUI call these) ---------
     def confirm_task(self, task_id: int, duration_s: Optional[float] = None) -> bool:
+        """Confirm a received task; ``duration_s`` (T_k, finite and > 0)
+        replaces the scripted one.  False if the task is not awaiting
+        confirmation or the duration is not a positive finite number."""
         rec = self.tasks.get(task_id)
-        if rec is None or rec.status != "received":
+        if rec is None or rec.status != "received" or not _valid_duration(duration_s, none_ok=True):
             return False
         if duration_s is not None:
             rec.duration_s = float(duration_s)
@@ -100,7 +116,7 @@ class TaskDesk(LostRobotWatch, RingTransitions):
 
     def set_task_duration(self, task_id: int, duration_s: float) -> bool:
         rec = self.tasks.get(task_id)
-        if rec is None or rec.status in CLOSED_STATUSES or not duration_s > 0:
+        if rec is None or rec.status in CLOSED_STATUSES or not _valid_duration(duration_s):
             return False
         rec.duration_s = float(duration_s)
         return True
@@ -216,7 +232,10 @@ class TaskDesk(LostRobotWatch, RingTransitions):
                 rec.walk_due_s = None
                 if rec.status in ("assigned", "active") and rec.op_target is not None:
                     self.op.set_target(rec.op_target, link_to=self._chain_top(rec))
-        if int(now * 2) % 20 == 0:     # every 10 s
+        if now >= self.next_replan_check_s:
+            # Every REPLAN_CHECK_S of the mission clock, whatever the step
+            # (the ROS timers do not land on multiples of it).
+            self.next_replan_check_s = (math.floor(now / REPLAN_CHECK_S) + 1) * REPLAN_CHECK_S
             self._replan_broken()
         for rec in self._by_priority():
             if rec.status == "received" and now >= rec.confirm_due_s:
