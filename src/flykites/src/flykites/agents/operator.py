@@ -169,6 +169,7 @@ class FlyKitesOperator:
             st = self.states.get(src)
             if st is not None and src not in self.desk.busy and src not in self.desk.waiting and \
                     not any(e.kind == "meet" for e in st.plan) and st.stamp_s >= self.now - 5.0 and \
+                    not st.pred == st.succ == src and \
                     not self._ring_change_unseen(src):
                 # A robot with no meeting left is off the ring: it waits here to be re-inserted.
                 self.desk.waiting.append(src)

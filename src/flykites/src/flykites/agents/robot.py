@@ -689,9 +689,11 @@ class FlyKitesRobot(RelayRole, OperatorSearch):
         now = self.now
         ev = self.next_event()
         if ev is None and self.role is None:
-            if len(self.setup.robots) == 1 and not self.finished:
-                # Alone (no ring neighbour): explore and return every T_h (eq. 6).
-                due = max(now, self.returns.get(self.name, 0.0) + self.config.return_latency_s)
+            if (len(self.setup.robots) == 1 or self.pred == self.succ == self.name) and not self.finished:
+                # Alone (a fleet of one, or the operator's ring of one when
+                # every other robot is lost): explore and return every T_h (eq. 6).
+                due = max(now, self.returns.get(self.name, 0.0) + self.config.return_latency_s,
+                          self._nearest_round_trip_end_s())
                 self.plan.append(PlanEvent("return", OPERATOR, self._operator_point(), due,
                                            task_id=SCHEDULED_RETURN))
                 ev = self.next_event()
@@ -746,6 +748,24 @@ class FlyKitesRobot(RelayRole, OperatorSearch):
         if not idle and goal is not None and self.knowledge.is_frontier_goal(goal, 1.5):
             return
         self._explore(ev, actions)
+
+    def _nearest_round_trip_end_s(self) -> float:
+        """When a trip to the nearest reachable frontier and on to the
+        operator would end [s] (-inf if none): alone, with every frontier
+        beyond half of T_h, a return every T_h would leave none in reach
+        and the robot would wait beside the operator for good."""
+        nav = self.knowledge.nav(self.now)
+        here_field = nav.field(self.here)
+        home_field = nav.field(self._operator_point())
+        frontiers = self.scanned.unscanned(self.knowledge.frontiers(self.now))
+        if here_field is None or home_field is None or not frontiers:
+            return -math.inf
+        pts = np.array([f.goal for f in frontiers], dtype=float)
+        way = here_field.distances_to(pts) + home_field.distances_to(pts)
+        if not np.isfinite(way).any():
+            return -math.inf
+        trip_s = float(np.min(way[np.isfinite(way)])) / self.config.robot_speed_mps * self.config.nav_slack
+        return self.now + trip_s + EXCHANGE_S + CHECK_PERIOD_S
 
     def _must_leave(self, ev: PlanEvent, target: Point) -> bool:
         if ev.kind == "return" and ev.task_id != SCHEDULED_RETURN:

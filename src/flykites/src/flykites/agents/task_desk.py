@@ -318,6 +318,16 @@ class TaskDesk(LostRobotWatch, RingTransitions):
             self.waiting = []
             self.op.log.add(now, "ring_restart", order=list(ring))
             return
+        if waiting == [messenger] and not self.busy and not [n for n in self.ring if n != messenger]:
+            # Not in the paper: every other robot is lost.  The survivor
+            # explores alone and comes home every T_h, as a fleet of one
+            # does (a ring of one: it is its own neighbour); it waited here
+            # for a partner for good (seven of eight dead: 20 % of the cave).
+            self._change(RingChange(messenger, now, pred=messenger, succ=messenger, drop_partner="*"))
+            self.ring = [messenger]
+            self.waiting = [n for n in self.waiting if n != messenger]
+            self.op.log.add(now, "ring_of_one", robot=messenger)
+            return
         waiting = [n for n in waiting if n != messenger]
         st = self.op.states.get(messenger)
         if not waiting or messenger not in self.ring or st is None or len(self.ring) < 1:
