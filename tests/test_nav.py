@@ -275,6 +275,21 @@ def test_limit_bounds_the_search():
     assert math.isinf(again.distance_to(far))
 
 
+def test_distance_matrix_limit_cuts_longer_paths_even_from_a_wider_cache():
+    """``limit_m`` makes every pair farther apart on the graph than the limit
+    inf, also when the rows come from fields cached by a search without limit."""
+    nav = NavGraph(walled(20, 120), RES, ORIGIN, radius_m=0.15, stride=3)
+    a, near, far = center((10, 5)), center((10, 40)), center((10, 110))
+    full = nav.distance_matrix([a, near, far])               # caches rows with no limit
+    assert math.isfinite(full[0, 2]) and full[0, 2] > 5.0
+    bounded = nav.distance_matrix([a, near, far], limit_m=5.0)
+    assert bounded[0, 1] == pytest.approx(full[0, 1]) and bounded[0, 1] < 5.0
+    assert math.isinf(bounded[0, 2]) and math.isinf(bounded[2, 0])
+    assert math.isinf(bounded[1, 2])                           # 7 m apart
+    fresh = NavGraph(walled(20, 120), RES, ORIGIN, radius_m=0.15, stride=3)
+    np.testing.assert_array_equal(fresh.distance_matrix([a, near, far], limit_m=5.0), bounded)
+
+
 def test_cache_returns_identical_fields():
     nav = NavGraph(walled(40, 40), RES, ORIGIN, radius_m=0.15, stride=3)
     a, b = center((10, 10)), center((30, 25))

@@ -130,3 +130,30 @@ def test_operator_advance_reduces_relays_to_available():
     assert operator_advance(topo, -1) is None
     with pytest.raises(IndexError):
         relays_if_operator_at(topo, topo.n_relays + 2)
+
+
+def test_moved_operator_keeps_only_the_unlinked_pairs_of_the_shorter_chain():
+    """After the operator moves to p^m, ``unlinked`` names only pairs of the
+    chain p^0 .. p^m (positions < m), never one beyond the new operator."""
+    path = [(0.0, 0.0), (10.0, 0.0), (20.0, 0.0), (30.0, 0.0)]
+    topo = relay_topology(path, range_only, step_m=100.0)    # no densification: every step unlinked
+    assert topo.unlinked == [0, 1, 2] and topo.n_relays == 2
+    for m in (1, 2):
+        moved = topology_with_operator_at(topo, m)
+        assert moved.unlinked == list(range(m))
+        assert all(k < len(moved.anchor_indices) - 1 for k in moved.unlinked)
+    linked_at_end = relay_topology([(0.0, 0.0), (10.0, 0.0), (14.0, 0.0)], range_only, step_m=100.0)
+    assert linked_at_end.unlinked == [0]
+    assert topology_with_operator_at(linked_at_end, 1).unlinked == [0]
+
+
+@pytest.mark.xfail(strict=True, reason="topology_with_operator_at(topo, 0) turns the anchors into [0, 0] "
+                   "(task and operator at one point) but keeps unlinked == [0] from the old first pair; "
+                   "relay_topology at the same place gives []")
+def test_operator_moved_to_the_task_leaves_no_unlinked_pair():
+    """With the operator at p_k itself, p^0 and p^1 are one point: linked."""
+    topo = relay_topology([(0.0, 0.0), (10.0, 0.0), (20.0, 0.0)], range_only, step_m=100.0)
+    assert topo.unlinked == [0, 1]
+    at_task = topology_with_operator_at(topo, 0)
+    assert at_task.anchor_indices == [0, 0]
+    assert at_task.unlinked == relay_topology(at_task.path, range_only, step_m=100.0).unlinked == []
