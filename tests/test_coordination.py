@@ -8,7 +8,7 @@ from flykites.agents.packets import PlanEvent
 from flykites.config import Config
 from flykites.frontier import Frontier
 from flykites.nav import NavGraph
-from flykites.spread.coordination import next_meeting, return_deadline
+from flykites.spread.coordination import EXCHANGE_S, _select_frontiers, next_meeting, return_deadline
 
 RES = 0.1
 
@@ -153,3 +153,120 @@ def test_eq6_checks_the_way_back_after_the_meeting_when_the_operator_is_off_the_
     # with time to spare the same meeting needs no messenger
     calm = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": now}, {}, operator, config)
     assert calm.return_event is None
+
+
+def _frontier(goal, gain: float = 40.0) -> Frontier:
+    return Frontier(id=0, cells=np.zeros((1, 2), dtype=np.int64), centroid=goal, goal=goal, size=10, gain=gain)
+
+
+def test_the_return_deadline_counts_confirmed_returns_as_future_returns():
+    """Eq. 6 with a messenger on its way: t + T^_h = max over the known and
+    the confirmed return times, plus T_h."""
+    assert return_deadline({"robot_1": 100.0}, {"robot_2": 150.0}, 60.0) == 210.0
+    assert return_deadline({"robot_1": 100.0, "robot_2": 120.0}, {"robot_3": 90.0}, 60.0) == 180.0
+    assert return_deadline({}, {"robot_2": 40.0}, 60.0) == 100.0
+
+
+def test_a_pair_that_knows_a_messenger_is_on_its_way_sends_no_second_one():
+    """Only 5 s of T^_h are left from the last return, but robot_3 has
+    confirmed a return at t + 30 s: the deadline lies 90 s ahead and the
+    planner stays an explorer; without that confirmed return it goes home."""
+    nav, here, operator, frontier = corridor_pair(8.0)
+    now, config = 100.0, Config()
+    returns = {"robot_1": now - config.return_latency_s + 5.0}
+    alone = next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator, config)
+    assert alone.return_event is not None
+    known = next_meeting(nav, [frontier], here, now, [], [], returns, {"robot_3": now + 30.0}, operator, config)
+    assert known.return_event is None
+
+
+def test_with_under_half_of_t_h_left_the_planner_goes_home_although_a_meeting_would_fit():
+    """With less than T_h / 2 of T^_h left the planner becomes the messenger
+    now, even when the planned meeting still passes eq. 6's check (here: 28 s
+    left, a meeting 1 m from the operator); with 31 s left it does not."""
+    nav, _, _, _ = corridor_pair(8.0)
+    here, operator, frontier = (2.0, 1.0), (1.0, 1.0), _frontier((3.0, 1.0))
+    now, config = 100.0, Config()
+    left = 28.0
+    assert left < 0.5 * config.return_latency_s
+    returns = {"robot_1": now - config.return_latency_s + left}
+    plain = next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator, config, allow_return=False)
+    way_back = math.dist(plain.meet_point, operator) / config.robot_speed_mps * config.nav_slack
+    assert plain.meet_time_s + EXCHANGE_S + way_back <= now + left        # the check alone would pass
+    urgent = next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator, config)
+    assert urgent.return_event is not None
+    assert urgent.return_event.time_s <= now + left
+    calm = next_meeting(nav, [frontier], here, now, [], [], {"robot_1": now - config.return_latency_s + 31.0}, {},
+                        operator, config)
+    assert calm.return_event is None
+
+
+def test_a_planner_with_a_return_planned_never_becomes_a_second_messenger():
+    """allow_return=False (the planner already has a return in its plan): no
+    return event, even with T^_h nearly spent, where it would otherwise go."""
+    nav, here, operator, frontier = corridor_pair(8.0)
+    now, config = 100.0, Config()
+    returns = {"robot_1": now - config.return_latency_s + 5.0}
+    assert next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator, config).return_event is not None
+    busy = next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator, config, allow_return=False)
+    assert busy.return_event is None
+    assert len(busy.plans) == 1 and busy.meet_time_s > now
+
+
+def test_the_plan_considers_the_frontiers_with_the_best_gain_per_metre():
+    """_select_frontiers keeps the k best by (gain + 1) / (distance + 5 m),
+    best first, and never one that cannot be reached."""
+    frontiers = [_frontier((0.0, 0.0), 40.0), _frontier((0.0, 0.0), 40.0), _frontier((0.0, 0.0), 200.0),
+                 _frontier((0.0, 0.0), 0.0), _frontier((0.0, 0.0), 1000.0)]
+    dist = np.array([2.0, 30.0, 10.0, 0.0, math.inf])        # scores 5.9, 1.2, 13.4, 0.2, unreachable
+    assert _select_frontiers(frontiers, dist, 2) == [2, 0]
+    assert _select_frontiers(frontiers, dist, 10) == [2, 0, 1, 3]
+    # through the planner: with one frontier allowed, the near rich one is the goal, not the far poor one
+    nav, here, operator, _ = corridor_pair(8.0)
+    near, far = _frontier((8.0, 1.0), 40.0), _frontier((25.0, 1.0), 5.0)
+    decision = next_meeting(nav, [far, near], here, 100.0, [], [], {"robot_1": 100.0}, {}, operator,
+                            Config().replace(max_plan_frontiers=1), allow_return=False)
+    goals = decision.goals_i + decision.goals_j
+    assert (8.0, 1.0) in goals and (25.0, 1.0) not in goals
+
+
+def test_eq6_checks_the_way_home_from_the_planned_meeting_point():
+    """The check is "can either robot reach the operator by t + T^_h after
+    the planned meeting (p+, t+)?": the way is measured from p+, not from
+    where the pair stands now.  Here p+ is the frontier 14 m from the
+    operator: from p+ it does not fit 45 s, from here (4 m) it would."""
+    nav, here, operator, frontier = corridor_pair(15.0)
+    now, config = 100.0, Config()
+    left = 45.0
+    returns = {"robot_1": now - config.return_latency_s + left}
+
+    def way(p) -> float:
+        return math.dist(p, operator) / config.robot_speed_mps * config.nav_slack
+
+    plain = next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator, config, allow_return=False)
+    assert plain.meet_point == (15.0, 1.0)
+    assert plain.meet_time_s + EXCHANGE_S + way(plain.meet_point) > now + left
+    assert plain.meet_time_s + EXCHANGE_S + way(here) <= now + left
+    decision = next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator, config)
+    assert decision.return_event is not None
+    # with T_h still whole the same meeting needs no messenger
+    assert next_meeting(nav, [frontier], here, now, [], [], {"robot_1": now}, {}, operator,
+                        config).return_event is None
+
+
+def test_the_messengers_return_restarts_the_latency_bound_for_the_next_meeting():
+    """Once the messenger has reached the operator, T^_h counts from that
+    arrival: the pair's next meeting may lie up to arrival + T_h, past the
+    old deadline, so a frontier 11 m on is reached before the meeting
+    (without the deadline stretch for far frontiers)."""
+    nav, here, operator, frontier = corridor_pair(16.0)
+    now = 100.0
+    config = Config().replace(relax_for_far_frontiers=False)
+    returns = {"robot_1": now - 50.0}
+    old_deadline = return_deadline(returns, {}, config.return_latency_s)
+    decision = next_meeting(nav, [frontier], here, now, [], [], returns, {}, operator, config)
+    assert decision.return_event is not None
+    arrival = now + math.dist(here, operator) / config.robot_speed_mps * config.nav_slack
+    assert old_deadline + config.min_meeting_gap_s / 2 < decision.meet_time_s <= arrival + config.return_latency_s
+    assert decision.plans[-1].reward_before > 0
+    assert decision.meet_point == (16.0, 1.0)
