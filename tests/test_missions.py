@@ -1,8 +1,12 @@
 """Whole missions on a small world: full-comm and FlyKites' spread mode."""
 
+import math
+
 import pytest
 
+from flykites.config import Config
 from flykites.sim.mission import run_mission
+from flykites.spread.coordination import EXCHANGE_S
 
 
 def test_full_comm_reaches_full_coverage(rooms_world):
@@ -60,18 +64,36 @@ def test_every_confirmed_meeting_is_kept_or_counted_missed(spread_run):
         assert kept or lost, (agent, partner, t)
 
 
-def test_operator_update_gap_is_bounded(spread_run):
-    """eq. 6: someone returns about every T_h; the slack is the travel back."""
-    gap = spread_run.metrics["max_operator_update_gap_s"]
-    assert gap is not None and gap <= 60.0 + 150.0
+LATENCY_S = 40.0    # T_h of the run below: about a third of that mission, so eq. 6 must act
+
+
+@pytest.fixture(scope="module")
+def bounded_return_run(rooms_world_module):
+    """FlyKites with T_h = 40 s and the messenger due by t + T^_h (messenger_slack_s = 0)."""
+    config = Config().replace(return_latency_s=LATENCY_S, messenger_slack_s=0.0)
+    return run_mission(rooms_world_module, method="flykites", robots=3, seed=0, config=config, time_limit_s=1500)
+
+
+def test_operator_update_gap_is_bounded(bounded_return_run):
+    """Eq. 6: the operator hears from a robot at least every T_h.
+
+    With messenger_slack_s = 0 the messenger is due at the operator by
+    t + T^_h, and eq. 6's check after each meeting sends it while it can
+    still make that.  So the longest gap between operator updates is T_h
+    plus at most one handshake (EXCHANGE_S: the exchange at the operator);
+    travel estimates carry nav_slack and err on the early side.  Also a
+    mission of S seconds then needs at least floor(S / T_h) returns."""
+    m = bounded_return_run.metrics
+    gap = m["max_operator_update_gap_s"]
+    assert gap is not None and gap <= LATENCY_S + EXCHANGE_S
+    assert m["sim_s"] > 2 * LATENCY_S
+    assert m["returns"] >= math.floor(m["sim_s"] / LATENCY_S)
 
 
 def test_a_full_comm_robot_does_not_go_back_to_a_frontier_goal_it_scanned_from():
     """A frontier left after the scan on arrival hides from its goal; going
     back kept every robot of a willow mission standing at one for good."""
-    import math
     from flykites.agents.interface import MissionSetup, NavigateTo, NavStatus, Observation, Pose
-    from flykites.config import Config
     from flykites.methods.full_comm import FullCommRobot, SharedBoard
     setup = MissionSetup(grid_shape=(100, 100), resolution=0.1, origin=(0.0, 0.0), robots=("robot_1",),
                          start=(1.0, 5.0))
