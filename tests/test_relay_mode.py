@@ -1,6 +1,9 @@
 """Relay mode on a small world: tasks served through chains, the baselines'
 defining behaviour, and Def. 2 checked from the true state."""
 
+import bisect
+from typing import Dict, List, Tuple
+
 import numpy as np
 import pytest
 
@@ -13,12 +16,35 @@ from flykites.world.tasks import TaskSpec
 TASKS = [TaskSpec(1, (17.0, 5.0), 2.0, 40.0), TaskSpec(2, (10.0, 10.2), 1.0, 30.0)]
 
 
+class RingWatch:
+    """Per-step record of every robot's ring state (role held, pred, succ),
+    read after the mission at the step of an event."""
+
+    def __init__(self) -> None:
+        self.times: List[float] = []
+        self.states: List[Dict[str, Tuple[bool, str, str]]] = []
+
+    def __call__(self, engine) -> None:
+        self.times.append(engine.time_s)
+        self.states.append({n: (a.role is not None, a.pred, a.succ) for n, a in engine.agents.items()
+                            if n != OPERATOR})
+
+    def at(self, time_s: float) -> Dict[str, Tuple[bool, str, str]]:
+        """The state after the step in which an event stamped ``time_s`` was logged."""
+        return self.states[bisect.bisect_left(self.times, time_s - 1e-9)]
+
+
 @pytest.fixture(scope="module")
-def runs(rooms_world_module):
+def ring_watch() -> RingWatch:
+    return RingWatch()
+
+
+@pytest.fixture(scope="module")
+def runs(rooms_world_module, ring_watch):
     out = {}
     for method in ("flykites", "sep", "op-dm", "op-sta", "no-dt"):
         out[method] = run_mission(rooms_world_module, method=method, robots=3, seed=0, tasks=TASKS,
-                                  time_limit_s=2500)
+                                  time_limit_s=2500, on_step=ring_watch if method == "flykites" else None)
     return out
 
 
@@ -62,21 +88,30 @@ def test_relay_planning_calls_are_timed(runs):
     assert 0 < m["topology_ms_p50"] <= m["topology_ms_p95"] <= m["topology_ms_max"]
 
 
-def test_ring_is_consistent_after_the_transitions(runs):
-    """Robots back in spread mode agree pairwise on their ring neighbours."""
-    agents = runs["flykites"].engine.agents
-    robots = [a for n, a in agents.items() if n != OPERATOR and a.role is None and a.pred and a.succ]
-    pairs = 0
-    for a in robots:
-        # A neighbour still holding a role is not back yet: the operator re-inserts it when released.
-        if agents[a.succ].role is None:
-            assert agents[a.succ].pred == a.name or not agents[a.succ].pred
-            pairs += 1
-        if agents[a.pred].role is None:
-            assert agents[a.pred].succ == a.name or not agents[a.pred].succ
-            pairs += 1
-    served = runs["flykites"].metrics["tasks"]
-    assert pairs or any(t["completed_s"] == runs["flykites"].metrics["finish_time_s"] for t in served)
+def test_ring_is_consistent_after_the_transitions(runs, ring_watch):
+    """Two robots in spread mode meet as ring neighbours that agree on it:
+    the planner's succ is its partner, whose pred is the planner.  Checked
+    at every such meeting, the ones at which robots released from a chain
+    are back in the ring (III-C2, ``task_rejoined``) among them."""
+    events = runs["flykites"].trace.events
+    checked: List[Tuple[float, str]] = []
+    for ev in events:
+        if ev.kind != "meeting":
+            continue
+        state = ring_watch.at(ev.time_s)
+        planner, partner = ev.agent, ev.get("partner")
+        if state[planner][0] or state[partner][0]:
+            continue                     # one of them holds a relay role (a handover meeting)
+        assert state[planner][2] == partner and state[partner][1] == planner, (ev.time_s, planner, partner, state)
+        checked += [(ev.time_s, planner), (ev.time_s, partner)]
+    assert len(checked) >= 4
+    # Every robot back in the ring was checked at its rejoining meeting (the
+    # partner logs it one step later, when the agreement reaches it).
+    dt = runs["flykites"].engine.config.dt_s
+    rejoined = [(ev.time_s, ev.agent) for ev in events if ev.kind == "task_rejoined"]
+    assert rejoined
+    for t, robot in rejoined:
+        assert any(name == robot and t - dt - 1e-9 <= m <= t for m, name in checked), (t, robot)
 
 
 def test_sep_serves_no_task_before_exploration_ends(runs):
@@ -103,10 +138,50 @@ def test_op_dm_forms_no_chain(runs):
     assert runs["op-dm"].metrics["task_completion_pct"] == 100.0
 
 
-def test_no_dt_never_goes_relay_to_relay(runs):
-    events = runs["no-dt"].trace.events
+@pytest.fixture(scope="module")
+def dt_runs(rooms_world_module):
+    """Seed 1: the first task ends while the second one waits, so FlyKites'
+    operator sends its chain straight on (III-D)."""
+    return {method: run_mission(rooms_world_module, method=method, robots=3, seed=1, tasks=TASKS, time_limit_s=2500)
+            for method in ("flykites", "no-dt")}
+
+
+def _roles_at_release(events) -> List[Tuple[str, float, int]]:
+    """(robot, time, task) of every relay role taken in the step its robot was released from another."""
+    released = {(ev.agent, ev.time_s) for ev in events if ev.kind == "task_released"}
+    return [(ev.agent, ev.time_s, ev.get("task_id")) for ev in events
+            if ev.kind == "relay_role" and (ev.agent, ev.time_s) in released]
+
+
+def test_flykites_goes_relay_to_relay_on_this_mission(dt_runs):
+    """The premise of the no-dt check below: here FlyKites makes a direct
+    transition, and the chain's robots take the new roles as they are released."""
+    events = dt_runs["flykites"].trace.events
+    direct = [ev.get("task_id") for ev in events if ev.kind == "direct_transition"]
+    assert direct
+    moved = _roles_at_release(events)
+    assert moved and {task for _, _, task in moved} <= set(direct)
+    assert dt_runs["flykites"].metrics["task_completion_pct"] == 100.0
+
+
+def test_no_dt_never_goes_relay_to_relay(dt_runs):
+    """The same mission without direct transitions: none is made."""
+    events = dt_runs["no-dt"].trace.events
     assert not [ev for ev in events if ev.kind == "direct_transition"]
     assert not [ev for ev in events if ev.kind == "relay_role" and ev.get("direct")]
+    assert dt_runs["no-dt"].metrics["task_completion_pct"] == 100.0
+
+
+@pytest.mark.xfail(strict=True, reason="RelayRole._take_role computes direct from role/mode after _release "
+                   "has reset them, so a role handed on by the end-of-task notice (III-D) logs direct=False")
+def test_a_direct_transition_is_logged_as_direct_by_its_robots(dt_runs):
+    """A robot that takes its next role as its last one ends logs the role as direct."""
+    events = dt_runs["flykites"].trace.events
+    moved = {(robot, t) for robot, t, _ in _roles_at_release(events)}
+    assert moved
+    for ev in events:
+        if ev.kind == "relay_role" and (ev.agent, ev.time_s) in moved:
+            assert ev.get("direct"), (ev.agent, ev.time_s)
 
 
 class _Body:
