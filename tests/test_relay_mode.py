@@ -172,8 +172,6 @@ def test_no_dt_never_goes_relay_to_relay(dt_runs):
     assert dt_runs["no-dt"].metrics["task_completion_pct"] == 100.0
 
 
-@pytest.mark.xfail(strict=True, reason="RelayRole._take_role computes direct from role/mode after _release "
-                   "has reset them, so a role handed on by the end-of-task notice (III-D) logs direct=False")
 def test_a_direct_transition_is_logged_as_direct_by_its_robots(dt_runs):
     """A robot that takes its next role as its last one ends logs the role as direct."""
     events = dt_runs["flykites"].trace.events

@@ -147,9 +147,6 @@ def test_moved_operator_keeps_only_the_unlinked_pairs_of_the_shorter_chain():
     assert topology_with_operator_at(linked_at_end, 1).unlinked == [0]
 
 
-@pytest.mark.xfail(strict=True, reason="topology_with_operator_at(topo, 0) turns the anchors into [0, 0] "
-                   "(task and operator at one point) but keeps unlinked == [0] from the old first pair; "
-                   "relay_topology at the same place gives []")
 def test_operator_moved_to_the_task_leaves_no_unlinked_pair():
     """With the operator at p_k itself, p^0 and p^1 are one point: linked."""
     topo = relay_topology([(0.0, 0.0), (10.0, 0.0), (20.0, 0.0)], range_only, step_m=100.0)

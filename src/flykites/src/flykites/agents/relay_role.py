@@ -57,8 +57,10 @@ ROLE_MODES = ("transition", "relay", "task")   # a robot in these modes holds a 
 class RelayRole:
     """Relay-mode methods of a FlyKites robot (a mixin; see the module docstring)."""
 
-    def _take_role(self, ra: RelayAssignment) -> None:
-        """A relay role (eq. 7) or the task-robot role reached us (III-C1 stage I)."""
+    def _take_role(self, ra: RelayAssignment, from_release: bool = False) -> None:
+        """A relay role (eq. 7) or the task-robot role reached us (III-C1
+        stage I); ``from_release``: handed on by the end-of-task notice of our
+        last role (the direct transition, III-D)."""
         if ra.task_id in self.finished_tasks:
             return
         if ra.stamp_s <= self.abandoned.get(ra.task_id, -math.inf):
@@ -67,7 +69,7 @@ class RelayRole:
             return
         if self._superseded(ra):
             return
-        direct = self.role is not None or self.mode in ("relay", "task")
+        direct = from_release or self.role is not None or self.mode in ("relay", "task")
         if ra.index == 0 and ra.wait_since_s >= 0.0:
             # The operator's clock: it restarts the wait when it reopens the
             # task or re-plans it for a lost relay, and keeps it through other
@@ -219,7 +221,7 @@ class RelayRole:
         if notice is not None:
             for ra in notice.relays:
                 if ra.robot == self.name:
-                    self._take_role(ra)
+                    self._take_role(ra, from_release=True)
 
     def _notice_from_data(self, news: TaskNews, data: DataExchange, role: RelayAssignment) -> ChainNotice:
         """The end of ``role``'s task learned from data (the notice down the

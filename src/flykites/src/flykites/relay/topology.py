@@ -196,13 +196,14 @@ def topology_with_operator_at(topology: RelayTopology, anchor_index: int) -> Rel
     relays = relays_if_operator_at(topology, anchor_index)  # bounds check
     k = topology.anchor_indices[anchor_index]
     idx = list(topology.anchor_indices[:anchor_index + 1])
-    if len(idx) == 1:  # the operator walks to the task itself
+    at_task = len(idx) == 1
+    if at_task:  # the operator walks to the task itself: one point, linked
         idx = [0, 0]
     return RelayTopology(
         task_location=topology.task_location, operator=topology.path[k],
         path=list(topology.path[:k + 1]), anchors=[topology.path[j] for j in idx[1:-1]],
         n_relays=relays, anchor_indices=idx,
-        unlinked=[m for m in topology.unlinked if m < len(idx) - 1])
+        unlinked=[] if at_task else [m for m in topology.unlinked if m < len(idx) - 1])
 
 
 __all__ = ["Linked", "densify", "greedy_anchors", "unlinked_pairs", "RelayTopology",
