@@ -653,6 +653,7 @@ def _route_one(inst: _Inst, r: int, frontiers: Sequence[int], meet_windows: Dict
     params.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, _FIRST_SOLUTION)
     params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT
     params.solution_limit = _ROUTING_SOLUTION_LIMIT
+    params.sat_parameters.catch_sigint_signal = False   # its CP-SAT scheduling (soft bounds) would reset SIGINT too
     params.time_limit.FromMilliseconds(max(1, int(time_cap_s * 1e3)))
     routing.CloseModelWithParameters(params)
     where = {(s.kind, s.node, s.ref): manager.NodeToIndex(k + 2) for k, s in enumerate(stops)}
@@ -904,6 +905,7 @@ def _mip(inst: _Inst, relaxed: bool, time_cap_s: float, workers: int) -> Tuple[O
     solver = cp_model.CpSolver()
     solver.parameters.num_workers = workers
     solver.parameters.random_seed = 0
+    solver.parameters.catch_sigint_signal = False   # else CP-SAT swallows Ctrl-C and resets SIGINT to SIG_DFL
     solver.parameters.linearization_level = 0    # propagation beats the LP on these small circuits
     solver.parameters.cp_model_probing_level = 0
     status_name, best_arcs = "UNKNOWN", None
