@@ -7,8 +7,9 @@ on stderr and exits with status 2, never a traceback.
 
 import argparse
 import os
-import shutil
+import signal
 import sys
+import threading
 from typing import List, Optional
 
 from .argtypes import non_negative_int as _non_negative_int
@@ -82,9 +83,38 @@ def warn_about_inputs(world_path: str, world, tasks, config) -> None:
                          f"from where it can drive: the mission will run to its time limit\n")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread by :func:`cmd_run`'s handler, so that
+    ``kill`` stops a run the way Ctrl-C does (exit status 143, not 130)."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated()
+
+
+def interrupt_status(exc: BaseException) -> int:
+    """The exit status for an interrupt: 143 for SIGTERM, 130 for Ctrl-C."""
+    cause = getattr(exc, "cause", None)
+    return 143 if isinstance(exc, Terminated) or isinstance(cause, Terminated) else 130
+
+
 def cmd_run(args) -> int:
+    """``flykites run``.  Ctrl-C or SIGTERM during the mission writes the mission
+    so far to ``--out`` (metrics.json marked ``interrupted``, events.jsonl,
+    trajectories.npz) and exits 130 / 143; during the writing of the outputs
+    it leaves no temporary folder behind."""
+    if threading.current_thread() is not threading.main_thread():
+        return _cmd_run(args)                   # signal handlers belong to the main thread
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        return _cmd_run(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _cmd_run(args) -> int:
     from .run_folder import check_bag_path, check_run_folder
-    from .sim.mission import run_mission
+    from .sim.mission import MissionInterrupted, run_mission
     world, tasks, config = load_inputs(args)
     # Output paths are checked before the mission, which a bad one would otherwise lose.
     if args.out:
@@ -99,9 +129,12 @@ def cmd_run(args) -> int:
         from .sim.faults import check_schedule, load_faults
         faults = load_faults(args.faults)
         check_schedule(faults, args.robots, world, [t.id for t in tasks])
-    result = run_mission(world, method=args.method, robots=args.robots, seed=args.seed, config=config,
-                         tasks=tasks, time_limit_s=args.time_limit, progress=not args.quiet,
-                         faults=faults)
+    try:
+        result = run_mission(world, method=args.method, robots=args.robots, seed=args.seed, config=config,
+                             tasks=tasks, time_limit_s=args.time_limit, progress=not args.quiet,
+                             faults=faults)
+    except MissionInterrupted as stop:
+        return _interrupted_run(args, stop)
     m = result.metrics
     if args.out:
         # Written before anything is printed: a closed pipe (``| head``) must not lose the run.
@@ -122,6 +155,19 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _interrupted_run(args, stop) -> int:
+    """The mission stopped early (:class:`~flykites.sim.mission.MissionInterrupted`):
+    its trace so far goes to ``--out`` (no plots: the user wants out), in one line."""
+    status = interrupt_status(stop)
+    what = "terminated" if status == 143 else "interrupted"
+    line = f"flykites: {what} at {stop.result.metrics['interrupted_at_s']:.1f} s of simulated time"
+    if args.out:
+        write_run_outputs(args.out, stop.result, partial=True)
+        line += f"; the mission so far is in {args.out} (metrics.json, events.jsonl, trajectories.npz)"
+    sys.stderr.write(line + "\n")
+    return status
+
+
 def summary_text(m) -> str:
     def fmt(v, unit="s"):
         return "not reached" if v is None else f"{v:.1f} {unit}"
@@ -140,13 +186,16 @@ def summary_text(m) -> str:
     return "\n".join(lines)
 
 
-def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
+def write_run_outputs(out: str, result, bag: Optional[str] = None, partial: bool = False) -> None:
     """Write into a temporary folder first, then move into place, so a failed
-    run never leaves a half-written output folder.  ``out`` must pass
-    :func:`flykites.run_folder.check_run_folder` (new, empty, or an earlier run's)."""
+    or interrupted run never leaves a half-written output folder (nor the
+    temporary one).  ``out`` must pass :func:`flykites.run_folder.check_run_folder`
+    (new, empty, or an earlier run's).  ``partial``: only metrics.json and the
+    trace files (an interrupted mission)."""
     from .eval.plots import coverage_series, plot_coverage, plot_map
     from .outputs import write_json
-    from .run_folder import bag_target, check_run_folder, new_staging_folder, replace_run_folder
+    from .run_folder import (bag_target, check_run_folder, new_staging_folder, remove_staging_folder,
+                             replace_run_folder)
     from .sim.trace_files import write_trace_files
     real_out = check_run_folder(out)
     tmp = new_staging_folder(real_out)
@@ -154,23 +203,24 @@ def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
     try:
         write_json(os.path.join(tmp, "metrics.json"), result.metrics)
         write_trace_files(tmp, result.trace)
-        plot_map(os.path.join(tmp, "map.png"), result)
-        plot_coverage(os.path.join(tmp, "coverage.png"),
-                      {result.metrics["method"]: coverage_series(result.trace)},
-                      title=f"{result.world.name}: coverage")
-        try:
-            from .eval.report import write_run_report
-        except ImportError:
-            write_run_report = None
-        if write_run_report is not None:
-            write_run_report(tmp, result)
-        if bag:
-            from .eval.bag import write_bag
-            target = bag_target(bag, out)
-            if not os.path.isabs(bag):          # inside the run folder, its sub-folders kept
-                target = os.path.join(tmp, os.path.relpath(target, real_out))
-            os.makedirs(os.path.dirname(target), exist_ok=True)
-            write_bag(target, result)
+        if not partial:
+            plot_map(os.path.join(tmp, "map.png"), result)
+            plot_coverage(os.path.join(tmp, "coverage.png"),
+                          {result.metrics["method"]: coverage_series(result.trace)},
+                          title=f"{result.world.name}: coverage")
+            try:
+                from .eval.report import write_run_report
+            except ImportError:
+                write_run_report = None
+            if write_run_report is not None:
+                write_run_report(tmp, result)
+            if bag:
+                from .eval.bag import write_bag
+                target = bag_target(bag, out)
+                if not os.path.isabs(bag):          # inside the run folder, its sub-folders kept
+                    target = os.path.join(tmp, os.path.relpath(target, real_out))
+                os.makedirs(os.path.dirname(target), exist_ok=True)
+                write_bag(target, result)
         try:
             replace_run_folder(tmp, real_out)
         except InputError:
@@ -178,7 +228,7 @@ def write_run_outputs(out: str, result, bag: Optional[str] = None) -> None:
             raise
     except BaseException:
         if not kept:
-            shutil.rmtree(tmp, ignore_errors=True)
+            remove_staging_folder(tmp)
         raise
 
 
@@ -219,9 +269,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     except InputError as exc:
         sys.stderr.write(f"flykites: error: {exc}\n")
         return 2
-    except KeyboardInterrupt:
-        sys.stderr.write("flykites: interrupted\n")
-        return 130
+    except KeyboardInterrupt as exc:
+        status = interrupt_status(exc)
+        sys.stderr.write(f"flykites: {'terminated' if status == 143 else 'interrupted'}\n")
+        return status
     except BrokenPipeError:
         # The reader of our output went away (``| head``): stop quietly, as other tools do.
         devnull = os.open(os.devnull, os.O_WRONLY)

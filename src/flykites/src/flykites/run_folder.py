@@ -11,10 +11,13 @@ refused, never deleted.  Folders other commands write into (``compare``,
 ``soak``, ``bench``) are reused as they are; only a file in the way is refused.
 """
 
+import contextlib
 import os
 import shutil
+import signal
 import tempfile
-from typing import Optional
+import threading
+from typing import Iterator, List, Optional
 
 from .errors import InputError
 
@@ -94,16 +97,56 @@ def check_bag_path(bag: str, out: Optional[str]) -> str:
     return target
 
 
+_HELD_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM") if hasattr(signal, name))
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM back while the run folder is being created,
+    moved or removed: a signal that comes meanwhile is acted on right after
+    (its handler then runs, e.g. raises KeyboardInterrupt), so no temporary
+    folder is left behind and an earlier run is never lost half-way through
+    its replacement.  Only the main thread can do this; elsewhere a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came: List[int] = []
+    previous = {}
+    try:
+        for sig in _HELD_SIGNALS:
+            if signal.getsignal(sig) is not None:       # None: a handler set outside Python, left alone
+                previous[sig] = signal.signal(sig, lambda signum, frame: came.append(signum))
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for sig in dict.fromkeys(came):
+            handler = previous[sig]
+            if callable(handler):
+                handler(sig, None)
+            elif handler == signal.SIG_DFL:
+                os.kill(os.getpid(), sig)
+
+
 def new_staging_folder(real_out: str) -> str:
     """A fresh hidden folder beside ``real_out`` to write a run into, with the
-    permissions a plain ``mkdir`` would give (``mkdtemp`` makes it private)."""
+    permissions a plain ``mkdir`` would give (``mkdtemp`` makes it private).
+    Remove it with :func:`remove_staging_folder` if the run is not moved in."""
     parent = os.path.dirname(real_out)
     os.makedirs(parent, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix=".flykites-", dir=parent)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o777 & ~mask)
+    with signals_held():
+        tmp = tempfile.mkdtemp(prefix=".flykites-", dir=parent)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o777 & ~mask)
     return tmp
+
+
+def remove_staging_folder(staged: str) -> None:
+    """Delete a staging folder of :func:`new_staging_folder` (a failed or
+    interrupted write); a second Ctrl-C does not stop the deletion half-way."""
+    with signals_held():
+        shutil.rmtree(staged, ignore_errors=True)
 
 
 def replace_run_folder(staged: str, real_out: str) -> None:
@@ -116,15 +159,16 @@ def replace_run_folder(staged: str, real_out: str) -> None:
             check_run_folder(real_out)
         except InputError as exc:
             raise InputError(real_out, f"{exc.message}; this run is kept in {staged}", field="--out") from None
-    if os.path.isdir(real_out):
-        aside = tempfile.mkdtemp(prefix=".flykites-old-", dir=os.path.dirname(real_out))
-        os.rmdir(aside)
-        os.replace(real_out, aside)
-        os.replace(staged, real_out)
-        shutil.rmtree(aside, ignore_errors=True)
-    else:
-        os.replace(staged, real_out)
+    with signals_held():
+        if os.path.isdir(real_out):
+            aside = tempfile.mkdtemp(prefix=".flykites-old-", dir=os.path.dirname(real_out))
+            os.rmdir(aside)
+            os.replace(real_out, aside)
+            os.replace(staged, real_out)
+            shutil.rmtree(aside, ignore_errors=True)
+        else:
+            os.replace(staged, real_out)
 
 
 __all__ = ["RUN_MARKER", "check_output_folder", "check_output_file", "check_run_folder", "bag_target", "check_bag_path",
-           "new_staging_folder", "replace_run_folder"]
+           "new_staging_folder", "remove_staging_folder", "replace_run_folder", "signals_held"]

@@ -47,6 +47,8 @@ def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: i
     task is finished (done or reported unservable), or the time limit.
 
     Deterministic for a given (world, method, robots, seed, config, tasks).
+    A KeyboardInterrupt during the mission raises :class:`MissionInterrupted`,
+    which carries the mission up to then.
     """
     config = config or Config()
     limit = time_limit_s if time_limit_s is not None else config.time_limit_s
@@ -77,21 +79,54 @@ def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: i
         engine.observers.append(on_step)
     wall0 = time.perf_counter()
     bar = _Progress(limit, enabled=progress, label=f"{world.name}/{method}/seed{seed}")
-    while engine.time_s < limit:
-        if injector is not None:
-            injector.before_step(engine)
-        engine.step()
-        if recorder.operator_map_time_s is not None and monitor.all_finished(engine):
-            break
-        bar.update(engine.time_s, recorder.fleet_cov, recorder.operator_cov)
-    recorder.sample(engine)
-    wall = time.perf_counter() - wall0
-    bar.close(engine.time_s, recorder.fleet_cov, recorder.operator_cov)
-    metrics = compute_metrics(world=world, method=method, robots=robots, seed=seed, config=config,
-                              engine=engine, recorder=recorder, monitor=monitor,
-                              reachable=reachable, wall_s=wall)
-    metrics["faults"] = injector.event_dicts() if injector is not None else []
-    return MissionResult(metrics, recorder.trace, engine, world, reachable, list(tasks))
+    interrupt: Optional[KeyboardInterrupt] = None
+    try:
+        while engine.time_s < limit:
+            if injector is not None:
+                injector.before_step(engine)
+            engine.step()
+            if recorder.operator_map_time_s is not None and monitor.all_finished(engine):
+                break
+            bar.update(engine.time_s, recorder.fleet_cov, recorder.operator_cov)
+    except KeyboardInterrupt as exc:     # Ctrl-C (or SIGTERM made one by the caller): keep what there is
+        interrupt = exc
+    try:
+        if interrupt is not None:
+            recorder(engine)             # the events of the last (perhaps partial) step
+        recorder.sample(engine)
+        wall = time.perf_counter() - wall0
+        bar.close(engine.time_s, recorder.fleet_cov, recorder.operator_cov)
+        metrics = compute_metrics(world=world, method=method, robots=robots, seed=seed, config=config,
+                                  engine=engine, recorder=recorder, monitor=monitor,
+                                  reachable=reachable, wall_s=wall)
+        metrics["faults"] = injector.event_dicts() if injector is not None else []
+    except Exception:
+        if interrupt is None:
+            raise
+        raise interrupt from None        # the stopped mission cannot be summed up: a plain interrupt
+    result = MissionResult(metrics, recorder.trace, engine, world, reachable, list(tasks))
+    if interrupt is not None:
+        metrics["interrupted"] = True
+        metrics["interrupted_at_s"] = round(engine.time_s, 2)
+        raise MissionInterrupted(result, interrupt) from interrupt
+    return result
+
+
+class MissionInterrupted(KeyboardInterrupt):
+    """A mission stopped by Ctrl-C (or a signal turned into one): ``result``
+    holds the mission up to then, its metrics marked ``interrupted`` with the
+    simulated time reached (``interrupted_at_s``); ``cause`` is the original
+    exception.  A KeyboardInterrupt, so callers that do not look at the
+    result stop as before."""
+
+    def __init__(self, result: MissionResult, cause: BaseException) -> None:
+        super().__init__(f"mission interrupted at {result.engine.time_s:.1f} s")
+        self.result = result
+        self.cause = cause
+
+    def __reduce__(self):
+        # sent between processes (a compare worker) as a plain interrupt, without the mission
+        return (KeyboardInterrupt, self.args)
 
 
 class _Progress:
