@@ -371,3 +371,10 @@ def test_the_operator_rejects_one_task_and_postpones_the_other(rooms_world):
     assert tasks[2]["confirmed_s"] >= tasks[2]["received_s"] + interaction + 120.0 - 1e-6
     assert tasks[2]["completed_s"] is not None
     assert m["operator_map_time_s"] is not None
+    # metrics.json lists the scripted decisions with the other faults, each at
+    # the time the operator received the task and applied it
+    decisions = [f for f in m["faults"] if f["type"] in ("operator_reject", "operator_postpone")]
+    assert decisions == sorted(
+        [{"time_s": tasks[1]["received_s"], "type": "operator_reject", "robot": None, "task": 1},
+         {"time_s": tasks[2]["received_s"], "type": "operator_postpone", "robot": None, "task": 2,
+          "delay_s": 120.0}], key=lambda f: f["time_s"])

@@ -99,7 +99,7 @@ def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: i
         metrics = compute_metrics(world=world, method=method, robots=robots, seed=seed, config=config,
                                   engine=engine, recorder=recorder, monitor=monitor,
                                   reachable=reachable, wall_s=wall)
-        metrics["faults"] = injector.event_dicts() if injector is not None else []
+        metrics["faults"] = mission_faults(injector, recorder.trace.events)
     except Exception:
         if interrupt is None:
             raise
@@ -110,6 +110,35 @@ def run_mission(world: World, method: str = "flykites", robots: int = 8, seed: i
         metrics["interrupted_at_s"] = round(engine.time_s, 2)
         raise MissionInterrupted(result, interrupt) from interrupt
     return result
+
+
+def mission_faults(injector: Any, events: Sequence[Any]) -> List[Dict[str, Any]]:
+    """``metrics.json``'s ``faults``: what the injector did (timed and radio
+    faults) and the operator's scripted decisions (``operator_reject``,
+    ``operator_postpone``, with their ``task``; a postponement also its
+    ``delay_s``), in time order.  A decision acts when the operator receives
+    the task: its ``time_s`` is then (for a rejection, when the operator
+    rejected it); null when the task never reached the operator."""
+    if injector is None:
+        return []
+    from .faults import OperatorPostpone, OperatorReject
+    received: Dict[int, float] = {}
+    rejected: Dict[int, float] = {}
+    for ev in events:
+        if ev.agent != OPERATOR or ev.get("task_id") is None:
+            continue
+        table = received if ev.kind == "task_received" else rejected if ev.kind == "task_rejected" else None
+        if table is not None:
+            table.setdefault(int(ev.get("task_id")), ev.time_s)
+    out = injector.event_dicts()
+    for f in injector.schedule.faults:
+        if isinstance(f, OperatorReject):
+            out.append({"time_s": rejected.get(f.task), "type": f.type, "robot": None, "task": f.task})
+        elif isinstance(f, OperatorPostpone):
+            out.append({"time_s": received.get(f.task), "type": f.type, "robot": None, "task": f.task,
+                        "delay_s": f.delay_s})
+    out.sort(key=lambda e: (e["time_s"] is None, e["time_s"] or 0.0))   # stable: injection order kept
+    return out
 
 
 class MissionInterrupted(KeyboardInterrupt):
