@@ -308,9 +308,11 @@ class LostRobotWatch:
                     # operator's desk (T2 again).  Reopened as "confirmed",
                     # its confirmation was skipped and the lost rule counted
                     # from now, so its robot, waiting at p_k, could be
-                    # presumed lost again and again.
+                    # presumed lost again and again.  A confirmation the
+                    # operator put off (postponed) to a later time stays put.
                     rec.status = "received"
-                    rec.confirm_due_s = self.op.now + self.op.config.operator_interaction_s
+                    rec.confirm_due_s = max(rec.confirm_due_s,
+                                            self.op.now + self.op.config.operator_interaction_s)
                 else:
                     rec.status = "confirmed"
                 rec.reason = ""
