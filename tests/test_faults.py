@@ -378,3 +378,20 @@ def test_the_operator_rejects_one_task_and_postpones_the_other(rooms_world):
         [{"time_s": tasks[1]["received_s"], "type": "operator_reject", "robot": None, "task": 1},
          {"time_s": tasks[2]["received_s"], "type": "operator_postpone", "robot": None, "task": 2,
           "delay_s": 120.0}], key=lambda f: f["time_s"])
+
+
+def test_a_task_whose_robot_died_says_so_when_the_mission_hits_its_time_limit(rooms_world):
+    """Task 1's robot (robot_2, which finds it at 20.5 s) dies at 40 s and the
+    mission ends at its time limit before the operator holds the map: the
+    task's reason is its robot's death, not "not served before the mission
+    ended" (the monitor records reasons only once the operator holds the map)."""
+    from flykites.sim.task_monitor import DEAD_TASK_ROBOT
+    from tests.test_relay_mode import TASKS
+    result = run_mission(rooms_world, method="flykites", robots=ROBOTS, seed=0, tasks=TASKS, time_limit_s=100.0,
+                         faults=FaultSchedule([RobotDeath(2, 40.0)]))
+    m = result.metrics
+    assert m["operator_map_time_s"] is None and m["sim_s"] == 100.0
+    tasks = {t["id"]: t for t in m["tasks"]}
+    assert tasks[1]["robot"] == "robot_2" and tasks[1]["discovered_s"] < 40.0
+    assert tasks[1]["unservable_reason"] == DEAD_TASK_ROBOT
+    assert tasks[2]["unservable_reason"] == "not served before the mission ended"
