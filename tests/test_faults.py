@@ -1,6 +1,7 @@
 """Fault injection (flykites.sim.faults): the schedule file, and each fault's effect
 on a short 3-robot mission in the rooms world."""
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Dict, List, Tuple
@@ -10,8 +11,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from flykites.agents.interface import NavStatus
+from flykites.agents.interface import OPERATOR, NavStatus
 from flykites.errors import InputError
+from flykites.grid import FREE
+from flykites.mapping import reachable_mask
 from flykites.sensing import RangeSensor
 from flykites.sim.faults import (BlockedPath, FaultInjector, FaultSchedule, LinkFlicker, MessageLoss,
                                  OperatorPostpone, OperatorReject, RobotDeath, Stuck, block_cells,
@@ -395,3 +398,44 @@ def test_a_task_whose_robot_died_says_so_when_the_mission_hits_its_time_limit(ro
     assert tasks[1]["robot"] == "robot_2" and tasks[1]["discovered_s"] < 40.0
     assert tasks[1]["unservable_reason"] == DEAD_TASK_ROBOT
     assert tasks[2]["unservable_reason"] == "not served before the mission ended"
+
+
+CORRIDOR_ROCK = ((10.5, 3.25), 1.0)     # seals the rooms world's only corridor from room A to room B
+
+
+def test_a_rock_that_seals_a_region_off_takes_it_out_of_the_coverage_goal(rooms_world):
+    """At 5 s a rock closes the corridor to room B before anyone got there:
+    room B can never be explored, so it leaves the reachable area, and the
+    mission ends when the operator holds the rest (it used to run to its time
+    limit with the operator's coverage stuck at 55 %)."""
+    result = run_mission(rooms_world, method="flykites", robots=ROBOTS, seed=0, time_limit_s=600.0,
+                         faults=FaultSchedule([BlockedPath(5.0, *CORRIDOR_ROCK)]))
+    m = result.metrics
+    assert m["operator_map_time_s"] is not None and m["sim_s"] < 600.0
+    assert m["operator_coverage"] >= 0.99
+    assert m["reachable_area_m2"] < 0.6 * m["free_area_m2"]
+    # what remains: the area the operator can reach now, and the few cells
+    # beyond the rock its map held at 5 s (seen down the corridor)
+    now = reachable_mask(result.engine.truth, rooms_world.operator_start, result.engine.config.robot_radius_m)
+    beyond = result.reachable & ~now
+    assert not (now & ~result.reachable).any() and np.count_nonzero(beyond) < 0.05 * np.count_nonzero(now)
+
+
+def test_what_the_operator_held_behind_the_rock_still_counts_as_explored(rooms_world):
+    """At 50 s the operator's map holds most of room B (robots brought it);
+    then the corridor closes.  Those cells stay in the reachable area (the
+    work was done), the rest of room B leaves it, and room A stays."""
+    world = dataclasses.replace(rooms_world, truth=rooms_world.truth.copy())
+    result = run_mission(world, method="flykites", robots=ROBOTS, seed=0, time_limit_s=50.0)
+    engine = result.engine
+    before = result.reachable.copy()
+    known = engine.agents[OPERATOR].known_map() == FREE
+    cells = block_cells(engine, *CORRIDOR_ROCK)
+    after = result.reachable                            # edited in place: the recorder's and the metrics' mask
+    assert cells.any() and not (after & cells).any()
+    xs = engine.truth.origin[0] + (np.arange(engine.truth.shape[1]) + 0.5) * engine.truth.resolution
+    room_b = np.broadcast_to(xs[None, :] > 13.0, after.shape) & before
+    assert 0 < np.count_nonzero(room_b & ~known) < np.count_nonzero(room_b & known)
+    assert np.array_equal(after[room_b], known[room_b])   # held: kept; never seen by the operator: gone
+    room_a = np.broadcast_to(xs[None, :] < 8.0, after.shape) & before
+    assert np.array_equal(after[room_a], room_a[room_a])

@@ -22,7 +22,9 @@ mission seconds; ``at`` is in metres in the world frame.
   ``p`` per step (:class:`flykites.sim.radio.Radio`), for the whole mission.
 * ``blocked_path``: at ``time_s`` the free cells within ``radius_m`` of ``at``
   become obstacles in the ground truth (a rock fall, a closed door), except
-  cells under a robot's body.  A robot whose path runs into them gets
+  cells under a robot's body.  A region the rock seals off leaves the
+  coverage reference (the reachable free area), except what the operator's
+  map already holds (:func:`reachable_after_block`).  A robot whose path runs into them gets
   ``NavStatus.FAILED`` with its path cleared, and takes a fresh scan, so it
   replans around the obstacle it now sees (the engine itself does no
   collision checks; the injector plays move_base's part for these cells).
@@ -37,9 +39,10 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ..agents.interface import NavStatus, robot_name
+from ..agents.interface import OPERATOR, NavStatus, robot_name
 from ..errors import InputError, did_you_mean
 from ..grid import FREE, OCCUPIED
+from ..mapping import reachable_mask
 from ..yamlio import line_of, load_yaml
 
 Point = Tuple[float, float]
@@ -457,12 +460,40 @@ def block_cells(engine: Any, at: Point, radius_m: float) -> np.ndarray:
     blocked = getattr(engine.radio.model, "_blocked", None)
     if isinstance(blocked, np.ndarray) and blocked.shape == (h, w):
         blocked[cells] = True
-    # The coverage reference (the recorder's reachable mask) loses the new rock too.
+    # The coverage reference (the recorder's reachable mask, shared with the
+    # mission's result) follows the rock, in place.
     for observer in engine.observers:
         reach = getattr(observer, "reachable", None)
         if isinstance(reach, np.ndarray) and reach.shape == (h, w) and reach.dtype == bool:
-            reach[cells] = False
+            reach[...] = reachable_after_block(engine, reach, cells)
     return cells
+
+
+def reachable_after_block(engine: Any, reachable: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """The coverage reference after the rock ``cells`` fell (the truth already
+    holds it): the reachable free area as :func:`flykites.mapping.reachable_mask`
+    computes it at the start, now from where the operator stands (it may have
+    walked past the rock since the start), plus the cells of the old
+    reference that the operator's map already holds free.
+
+    A rock that seals a region off leaves it unreachable: without this the
+    region stayed in the reference, the coverage goal could never be met and
+    the mission ran to its time limit.  What was explored behind the rock
+    before it fell still counts as explored, but only what the operator
+    holds: that work is done, and it cannot hold the operator back (it is
+    known).  What only robots knew may never reach the operator now, and
+    the unexplored rest can never be explored: both leave the reference.
+    """
+    old = reachable & ~cells
+    body = engine.bodies.get(OPERATOR)
+    operator = engine.agents.get(OPERATOR)
+    known = getattr(operator, "known_map", None)
+    if body is None:
+        return old
+    now = reachable_mask(engine.truth, body.xy, engine.config.robot_radius_m)
+    if known is not None:
+        now |= old & (known() == FREE)
+    return now if now.any() else old
 
 
 def _cell_centres(truth: Any) -> Tuple[np.ndarray, np.ndarray]:
@@ -546,4 +577,5 @@ def combine_observers(*observers: Callable[[Any], None]) -> Callable[[Any], None
 __all__ = ["RobotDeath", "Stuck", "MessageLoss", "LinkFlicker", "BlockedPath", "OperatorReject",
            "OperatorPostpone", "Fault", "FaultSchedule", "load_faults", "check_schedule",
            "random_faults", "FaultInjector", "as_injector", "InjectedFault", "block_cells", "path_hits",
+           "reachable_after_block",
            "combine_observers"]
