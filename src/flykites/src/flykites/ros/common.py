@@ -14,39 +14,100 @@ Parameters every node understands (private unless noted):
 * ``~seed``: the mission seed (int).
 """
 
+import math
+import re
 from dataclasses import fields
 from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
-from flykites.agents.interface import MissionSetup, NavStatus, robot_name
+from flykites.agents.interface import OPERATOR, MissionSetup, NavStatus, robot_name
 from flykites.config import Config, load_config
 from flykites.errors import InputError, did_you_mean
 
 Point = Tuple[float, float]
 
+_LEGAL_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")     # a ROS base name (a namespace of its own)
+
 # actionlib_msgs/GoalStatus codes (kept here so the pure code needs no ROS import)
 PENDING, ACTIVE, PREEMPTED, SUCCEEDED, ABORTED, REJECTED, PREEMPTING, RECALLING, RECALLED, LOST = range(10)
 
 
-def robot_names(spec: Any) -> Tuple[str, ...]:
+def robot_names(spec: Any, source: str = "~robots", allow_none: bool = False) -> Tuple[str, ...]:
     """Robot names from ``~robots``: a count N (``robot_1 .. robot_N``), a list, or
-    a comma-separated string of names or of a single count."""
-    if isinstance(spec, bool):
-        raise ValueError("robots must be a count or a list of names, got %r" % (spec,))
+    a comma-separated string of names or of a single count.
+
+    Raises :class:`InputError` (naming ``source``) for anything else: a count
+    that is not a whole number >= 1 (0 only with ``allow_none``: the stand-in
+    simulator of stage.launch moves no robot itself), names that are not legal
+    ROS names, ``"operator"`` (the operator's namespace) and duplicates."""
+    def bad(message: str) -> InputError:
+        return InputError(source, message + ", got %r" % (spec,))
+
+    if isinstance(spec, bool) or spec is None:
+        raise bad("expected a robot count or a list of names")
+    if isinstance(spec, float):
+        if not spec.is_integer():
+            raise bad("expected a whole number of robots")
+        spec = int(spec)
     if isinstance(spec, int):
+        if spec < (0 if allow_none else 1):
+            raise bad("expected at least %d robot%s" % ((0, "s") if allow_none else (1, "")))
         return tuple(robot_name(i) for i in range(1, spec + 1))
     if isinstance(spec, str):
-        parts = [p.strip() for p in spec.strip("[]").split(",") if p.strip()]
-        if len(parts) == 1 and parts[0].isdigit():
-            return robot_names(int(parts[0]))
-        return tuple(parts)
-    return tuple(str(n) for n in spec)
+        parts = [p.strip() for p in spec.strip().strip("[]").split(",") if p.strip()]
+        if len(parts) == 1 and parts[0].lstrip("+-").isdigit():
+            return robot_names(int(parts[0]), source, allow_none)
+    elif isinstance(spec, (list, tuple)):
+        parts = list(spec)
+    else:
+        raise bad("expected a robot count or a list of names")
+    names = []
+    for part in parts:
+        if not isinstance(part, str) or not _LEGAL_NAME.match(part):
+            raise bad("robot names must be ROS names (a letter, then letters, digits or '_'); %r is not" % (part,))
+        if part == OPERATOR:
+            raise bad("%r is the operator's name, not a robot's" % OPERATOR)
+        if part in names:
+            raise bad("robot %r is named twice" % part)
+        names.append(part)
+    if not names and not allow_none:
+        raise bad("expected at least one robot")
+    return tuple(names)
+
+
+def _typed(source: str, key: str, value: Any, kind: str) -> Any:
+    """``value`` as the Config field ``key`` of type ``kind`` takes it, as
+    :func:`flykites.config.load_config` reads YAML: whole numbers are
+    accepted for float fields, booleans never for numbers."""
+    def wrong(expected: str) -> InputError:
+        return InputError(source, "expected %s, got %r" % (expected, value), field=key)
+
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise wrong("a number")
+        return float(value)
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise wrong("a whole number")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise wrong("true or false")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise wrong("a string")
+        return value
+    return value
 
 
 def config_from_dict(values: Dict[str, Any], source: str = "/flykites") -> Config:
-    """A validated :class:`Config` from a parameter dict (unknown keys are errors;
-    whole numbers are accepted for float fields, as YAML writes them)."""
+    """A validated :class:`Config` from a parameter dict (unknown keys and values of
+    the wrong type are InputErrors naming the parameter; whole numbers
+    are accepted for float fields, as YAML writes them)."""
+    if not isinstance(values, dict):
+        raise InputError(source, "expected a mapping of parameter names to values, got %r" % (values,))
     known = {f.name: f for f in fields(Config)}
     out: Dict[str, Any] = {}
     for key, value in values.items():
@@ -54,7 +115,7 @@ def config_from_dict(values: Dict[str, Any], source: str = "/flykites") -> Confi
             raise InputError(source, f"unknown parameter{did_you_mean(key, known)} "
                                          f"(expected one of: {', '.join(sorted(known))})", field=str(key))
         kind = known[key].type if isinstance(known[key].type, str) else known[key].type.__name__
-        out[key] = float(value) if kind == "float" and isinstance(value, int) else value
+        out[key] = _typed(source, key, value, kind)
     return Config(**out).validate(source)
 
 
@@ -110,13 +171,36 @@ def nav_status_of(goal_state: Optional[int]) -> NavStatus:
 
 
 def point_param(rospy, name: str) -> Optional[Point]:
-    """A ``[x, y]`` parameter in metres, or None when unset."""
+    """A ``[x, y]`` parameter in metres, or None when unset; anything but two
+    finite numbers is an :class:`InputError` naming the parameter."""
     value = rospy.get_param(name, None)
     if value is None or value == "":
         return None
+    return parse_point(value, name)
+
+
+def parse_point(value: Any, source: str) -> Point:
+    """``[x, y]`` (a list, or a string such as ``"[1.5, 2]"``) -> (x, y) in metres."""
+    def bad() -> InputError:
+        return InputError(source, "expected [x, y] in metres (two finite numbers), got %r" % (value,))
+
+    items = value
     if isinstance(value, str):
-        value = [float(v) for v in value.strip("[]()").split(",")]
-    return (float(value[0]), float(value[1]))
+        items = [v.strip() for v in value.strip().strip("[]()").split(",")]
+    if not isinstance(items, (list, tuple)) or len(items) != 2:
+        raise bad()
+    out = []
+    for item in items:
+        if isinstance(item, bool):
+            raise bad()
+        try:
+            number = float(item)
+        except (TypeError, ValueError):
+            raise bad() from None
+        if not math.isfinite(number):
+            raise bad()
+        out.append(number)
+    return (out[0], out[1])
 
 
 def build_agents(method: str, setup: MissionSetup, config: Config, seed: int,
@@ -151,4 +235,4 @@ def mission_time(rospy) -> float:
 
 
 __all__ = ["robot_names", "config_from_dict", "config_param", "make_setup", "nav_status_of",
-           "point_param", "build_agents", "changed_box", "mission_time"]
+           "point_param", "parse_point", "build_agents", "changed_box", "mission_time"]

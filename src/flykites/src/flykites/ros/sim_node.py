@@ -476,8 +476,9 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     image_res = rospy.get_param("~image_resolution", None)
     world = load_world(rospy.get_param("~world"), resolution=config.resolution_m,
                        image_resolution=float(image_res) if image_res not in (None, "") else None)
-    robots = robot_names(rospy.get_param("~robots", 8))
-    external = robot_names(len(robots) + int(rospy.get_param("~external_robots", 0)))[len(robots):]
+    robots = robot_names(rospy.get_param("~robots", 8), allow_none=True)
+    external = robot_names(len(robots) + int(rospy.get_param("~external_robots", 0)), "~external_robots",
+                           allow_none=True)[len(robots):]
     tasks_path = tasks_param(rospy)
     tasks = [(t.id, t.location) for t in load_tasks(tasks_path, world)] if tasks_path else []
     publish_clock = bool(rospy.get_param("~publish_clock", True))
