@@ -70,6 +70,94 @@ class FakeRospy:
 SETUP = MissionSetup((40, 120), 0.1, (0.0, 0.0), ("robot_1", "robot_2"), (1.0, 1.0))
 
 
+# --------------------------------------------------------------------------- 1. lockstep
+
+class FakeSub:
+    def __init__(self, connections=1):
+        self.connections = connections
+
+    def get_num_connections(self):
+        return self.connections
+
+
+def lockstep_sim(names=("robot_1", "robot_2"), drop_after=3):
+    """A SimNode with only its lockstep parts (no master)."""
+    from flykites.ros.sim_node import Lockstep, SimNode
+    node = SimNode.__new__(SimNode)
+    node.rospy = FakeRospy()
+    node.config = Config()
+    node.core = SimpleNamespace(time_s=0.0)
+    node.names = list(names)
+    node.done_cv = threading.Condition()
+    node.lockstep = Lockstep(node.names, drop_after)
+    node.done_subs = {n: FakeSub() for n in names}
+    node.step_connected = {n: False for n in names}
+    node.lockstep_waits = node.lockstep_timeouts = 0
+    return node
+
+
+def report(node, name, t):
+    node._on_done(SimpleNamespace(data=t), name)
+
+
+def test_lockstep_stops_waiting_for_a_node_that_missed_its_steps_and_waits_again_when_it_is_back():
+    node = lockstep_sim(drop_after=3)
+    dt = node.config.dt_s
+    t = 0.0
+    timeouts = []
+    for k in range(8):
+        t = dt * (k + 1)
+        node.core.time_s = t
+        report(node, "robot_1", t)          # robot_2's node is dead: it never reports again
+        if k == 0:
+            report(node, "robot_2", t)
+        before = node.lockstep_timeouts
+        assert node.wait_agents_stepped(t, 0.05) is (k == 0 or k >= 4)
+        timeouts.append(node.lockstep_timeouts - before)
+    # 3 steps waited for in vain, then not any more (before the fix: every step, forever)
+    assert timeouts == [0, 1, 1, 1, 0, 0, 0, 0]
+    dropped = [m for m in node.rospy.lines("warn") if "no longer waits" in m]
+    assert len(dropped) == 1 and "robot_2" in dropped[0] and "3 steps" in dropped[0]
+    # it comes back: it reports the step before, and it is awaited again
+    report(node, "robot_2", t)
+    t += dt
+    node.core.time_s = t
+    report(node, "robot_1", t)
+    assert node.wait_agents_stepped(t, 0.05) is False and node.lockstep_timeouts == 4
+    assert any("robot_2 steps again" in m for m in node.rospy.lines("info"))
+    assert node.lockstep.awaited() == ["robot_1", "robot_2"]
+
+
+def test_lockstep_does_not_wait_for_a_node_whose_step_topic_lost_its_publisher():
+    node = lockstep_sim()
+    dt = node.config.dt_s
+    for k in range(2):
+        t = dt * (k + 1)
+        report(node, "robot_1", t)
+        report(node, "robot_2", t)
+        assert node.wait_agents_stepped(t, 0.05)
+    node.done_subs["robot_2"].connections = 0    # rosnode kill /robot_2/flykites_robot
+    t = 3 * dt
+    report(node, "robot_1", t)
+    assert node.wait_agents_stepped(t, 5.0) is True and node.lockstep_timeouts == 0
+    assert any("robot_2 is gone" in m for m in node.rospy.lines("warn"))
+    # a restarted node connects and steps again: waited for again
+    node.done_subs["robot_2"].connections = 1
+    report(node, "robot_2", t)
+    report(node, "robot_1", 4 * dt)
+    assert node.wait_agents_stepped(4 * dt, 0.05) is False
+    assert node.lockstep.late(4 * dt) == ["robot_2"]
+
+
+def test_lockstep_counts_no_misses_before_any_node_stepped():
+    from flykites.ros.sim_node import Lockstep
+    ls = Lockstep(["a", "b"], drop_after=1)
+    assert ls.conclude(0.5) == [] or not ls.started()
+    node = lockstep_sim(drop_after=1)
+    assert node.wait_agents_stepped(0.5, 5.0) is False     # nobody started: a short wait, nobody dropped
+    assert node.lockstep.absent == {}
+
+
 # --------------------------------------------------------------------------- 4. parameters
 
 @pytest.mark.parametrize("values, field, expected", [

@@ -33,7 +33,15 @@ another simulator), ``~tasks`` (optional task file), ``~seed``, ``~rate`` (defau
 ``~scan_beams`` (360; 0 = no LaserScan), ``~time_limit_s`` (sim seconds, default
 the config's), ``~wait_for_agents`` (true: hold the clock at 0 until every
 agent and the radio listen), ``~wait_timeout_s`` (wall, 120), ``~publish_clock``
-(true; false steps on an existing clock), ``~operator`` (true), ``~image_resolution``.
+(true; false steps on an existing clock), ``~operator`` (true), ``~image_resolution``,
+``~lockstep`` (true), ``~lockstep_timeout_s`` (wall, 5), ``~lockstep_drop_after`` (3).
+
+Lockstep: after each step the clock waits (at most ``~lockstep_timeout_s``
+wall seconds) until every agent node reported that step on
+``<n>/flykites/step``.  A node whose step topic lost its publisher (the node
+was killed or crashed) is not waited for from then on, nor is one that missed
+``~lockstep_drop_after`` steps in a row (one warning names it); either is
+waited for again as soon as it reports a recent step (:class:`Lockstep`).
 """
 
 import math
@@ -92,6 +100,76 @@ def plan_for_goal(plan: Optional[Sequence[Point]], goal: Point, tol_m: float = P
     if math.hypot(end[0] - goal[0], end[1] - goal[1]) > tol_m:
         return None
     return [(float(p[0]), float(p[1])) for p in plan]
+
+
+class Lockstep:
+    """Which agent nodes the clock waits for, and which it has stopped waiting for.
+
+    The clock waits at every step until each awaited node reported its step
+    (:meth:`report`).  A node that missed ``drop_after`` steps in a row, or
+    whose node is gone (:meth:`gone`: its step topic lost its publisher), is
+    no longer waited for: one warning names it, and the mission goes on at
+    full pace without it (a dead robot is a lost robot to the others).  It is
+    waited for again once it reports a step of the previous step time or
+    later (it came back, or was only slow for a while).  No ROS here.
+    """
+
+    EPS = 1e-6
+
+    def __init__(self, names: Sequence[str], drop_after: int = 3) -> None:
+        self.done_s: Dict[str, float] = {n: -1.0 for n in names}
+        self.misses: Dict[str, int] = {n: 0 for n in names}
+        self.absent: Dict[str, str] = {}        # name -> why it is not waited for
+        self.drop_after = max(int(drop_after), 1)
+
+    def report(self, name: str, t: float) -> None:
+        """Node ``name`` stepped at time ``t``."""
+        if name in self.done_s:
+            self.done_s[name] = max(self.done_s[name], float(t))
+
+    def started(self) -> bool:
+        """Whether any node reported a step yet."""
+        return any(v >= 0 for v in self.done_s.values())
+
+    def rejoin(self, t_prev: float) -> List[str]:
+        """The absent nodes that reported a step at ``t_prev`` or later: they are
+        awaited again (returned, for a log line)."""
+        back = [n for n in sorted(self.absent) if self.done_s[n] >= t_prev - self.EPS]
+        for n in back:
+            del self.absent[n]
+            self.misses[n] = 0
+        return back
+
+    def gone(self, name: str, why: str) -> bool:
+        """Stop waiting for ``name`` at once (its node left); True if it was awaited."""
+        if name in self.absent or name not in self.done_s:
+            return False
+        self.absent[name] = why
+        return True
+
+    def awaited(self) -> List[str]:
+        return [n for n in self.done_s if n not in self.absent]
+
+    def stepped(self, t: float) -> bool:
+        """Every awaited node reported its step at ``t``."""
+        return all(self.done_s[n] >= t - self.EPS for n in self.awaited())
+
+    def late(self, t: float) -> List[str]:
+        return sorted(n for n in self.awaited() if self.done_s[n] < t - self.EPS)
+
+    def conclude(self, t: float) -> List[str]:
+        """After the wait for step ``t``: count the misses; returns the nodes that
+        are dropped now (``drop_after`` misses in a row)."""
+        dropped = []
+        for n in self.awaited():
+            if self.done_s[n] >= t - self.EPS:
+                self.misses[n] = 0
+                continue
+            self.misses[n] += 1
+            if self.misses[n] >= self.drop_after:
+                self.absent[n] = "no step for %d steps in a row" % self.misses[n]
+                dropped.append(n)
+        return dropped
 
 
 class StandIn:
@@ -212,7 +290,7 @@ class SimNode:
     def __init__(self, rospy, world, config: Config, robots: Sequence[str],
                  tasks: Sequence[Tuple[int, Point]], rate: float, scan_beams: int = 360,
                  with_operator: bool = True, publish_clock: bool = True, seed: int = 0,
-                 external: Sequence[str] = ()) -> None:
+                 external: Sequence[str] = (), lockstep_drop_after: int = 3) -> None:
         import actionlib
         import tf2_ros
         from geometry_msgs.msg import PointStamped, TransformStamped
@@ -283,37 +361,66 @@ class SimNode:
         from std_msgs.msg import Float64
         import threading
         self.done_cv = threading.Condition()
-        self.done_s: Dict[str, float] = {n: -1.0 for n in self.names}
-        self.done_subs = [rospy.Subscriber("/%s/flykites/step" % n, Float64, self._on_done, callback_args=n,
-                                           queue_size=5) for n in self.names]
+        self.lockstep = Lockstep(self.names, lockstep_drop_after)
+        self.done_subs = {n: rospy.Subscriber("/%s/flykites/step" % n, Float64, self._on_done, callback_args=n,
+                                              queue_size=5) for n in self.names}
+        self.step_connected: Dict[str, bool] = {n: False for n in self.names}
         self.lockstep_waits = 0
         self.lockstep_timeouts = 0
+
+    @property
+    def done_s(self) -> Dict[str, float]:
+        return self.lockstep.done_s
 
     # -- callbacks ----------------------------------------------------------------------
     def _on_done(self, msg, name: str) -> None:
         with self.done_cv:
-            self.done_s[name] = max(self.done_s[name], float(msg.data))
+            self.lockstep.report(name, float(msg.data))
             self.done_cv.notify_all()
 
+    def _check_connections(self) -> None:
+        """An agent node that published its steps and has no connection on its step
+        topic anymore is gone (killed, crashed): not waited for from now on."""
+        for n, sub in self.done_subs.items():
+            connected = sub.get_num_connections() > 0
+            if connected:
+                self.step_connected[n] = True
+            elif self.step_connected[n]:
+                self.step_connected[n] = False
+                if self.lockstep.gone(n, "its node left"):
+                    self.rospy.logwarn("flykites_sim: t=%.1f s: the node of %s is gone; the clock no longer "
+                                       "waits for it (until it steps again)", self.core.time_s, n)
+
     def wait_agents_stepped(self, t: float, timeout_s: float) -> bool:
-        """Block until every agent node reported its step at time ``t`` (or ``timeout_s``
-        wall seconds): the clock never outruns the agents, as in the embedded engine."""
+        """Block until every awaited agent node reported its step at time ``t`` (or
+        ``timeout_s`` wall seconds): the clock never outruns the agents, as in the
+        embedded engine.  Nodes gone or silent for ``lockstep_drop_after`` steps
+        are not waited for (:class:`Lockstep`)."""
+        ls = self.lockstep
         with self.done_cv:
-            if all(v < 0 for v in self.done_s.values()):
+            for n in ls.rejoin(t - self.config.dt_s):
+                self.rospy.loginfo("flykites_sim: t=%.1f s: %s steps again; the clock waits for it again", t, n)
+        self._check_connections()
+        with self.done_cv:
+            if not ls.started():
                 timeout_s = min(timeout_s, 0.5)    # the agents' first timer tick may skip this step
             deadline = time.monotonic() + timeout_s
-            ok = False
+            ok = ls.stepped(t)
             while not ok and not self.rospy.is_shutdown() and time.monotonic() < deadline:
-                ok = self.done_cv.wait_for(lambda: all(v >= t - 1e-6 for v in self.done_s.values()),
+                ok = self.done_cv.wait_for(lambda: ls.stepped(t),
                                            timeout=min(0.1, max(deadline - time.monotonic(), 0.0)))
             if self.rospy.is_shutdown():
                 return ok
+            late = ls.late(t)
+            dropped = ls.conclude(t) if ls.started() else []
         self.lockstep_waits += 1
         if not ok:
             self.lockstep_timeouts += 1
-            late = sorted(n for n, v in self.done_s.items() if v < t - 1e-6)
             self.rospy.logwarn("flykites_sim: t=%.1f s: no step from %s within %.1f s", t, ", ".join(late),
                                timeout_s)
+        for n in dropped:
+            self.rospy.logwarn("flykites_sim: t=%.1f s: %s missed %d steps in a row; the clock no longer "
+                               "waits for it (until it steps again)", t, n, ls.misses[n])
         return ok
 
     def _on_external_pose(self, msg, name: str) -> None:
@@ -484,7 +591,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     publish_clock = bool(rospy.get_param("~publish_clock", True))
     node = SimNode(rospy, world, config, robots, tasks, float(rospy.get_param("~rate", 10.0)),
                    int(rospy.get_param("~scan_beams", 360)), bool(rospy.get_param("~operator", True)),
-                   publish_clock, int(rospy.get_param("~seed", 0)), external)
+                   publish_clock, int(rospy.get_param("~seed", 0)), external,
+                   int(rospy.get_param("~lockstep_drop_after", 3)))
     limit = float(rospy.get_param("~time_limit_s", config.time_limit_s))
     if publish_clock:
         if rospy.get_param("~wait_for_agents", True):
