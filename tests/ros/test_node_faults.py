@@ -158,6 +158,111 @@ def test_lockstep_counts_no_misses_before_any_node_stepped():
     assert node.lockstep.absent == {}
 
 
+# --------------------------------------------------------------------------- 2. agent step faults
+
+class FakePub:
+    def __init__(self):
+        self.sent = []
+
+    def publish(self, msg):
+        self.sent.append(msg)
+
+
+class FailingAgent:
+    def step(self, obs):
+        raise ZeroDivisionError("division by zero in the planner")
+
+
+def agent_node(agent, now=12.5):
+    from flykites.ros.robot_node import AgentNode, MapDiff
+    node = AgentNode.__new__(AgentNode)
+    node.rospy = FakeRospy(now=now)
+    node.agent = agent
+    node.setup = SETUP
+    node.name = "robot_2"
+    node.lock = threading.RLock()
+    node.pose = Pose(1.0, 1.0, 0.0)
+    node.tf_buffer = None
+    node.inbox, node.held, node.detections = [], [], []
+    node.neighbours = frozenset()
+    node.latest_map = None
+    node.diff = MapDiff(SETUP.grid_shape)
+    node.goal_sent = node.stopped = False
+    node.input_wait_s = 0.0
+    node.late_inputs = 0
+    node.failure = None
+    node.steps = 0
+    node.step_wall_s = []
+    node.step_pub = FakePub()
+    node._Float64 = lambda data: data
+    node.map_offset = (0.0, 0.0)
+    return node
+
+
+def test_an_exception_in_the_agents_step_is_logged_and_ends_the_node():
+    node = agent_node(FailingAgent())
+    node._on_timer(None)            # before the fix the exception escaped (and killed rospy's timer thread)
+    (err,) = node.rospy.lines("err")
+    assert "robot_2" in err and "t=12.5" in err
+    assert "Traceback" in err and "ZeroDivisionError: division by zero in the planner" in err
+    assert node.rospy.down and "robot_2" in node.rospy.shutdown_reason
+    assert node.failure.startswith("ZeroDivisionError") and node.step_pub.sent == [] and node.steps == 0
+    node._on_timer(None)            # no second step on a broken agent
+    assert len(node.rospy.lines("err")) == 1
+    from flykites.ros.robot_node import exit_on_failure
+    with pytest.raises(SystemExit) as stop:
+        exit_on_failure(node)
+    assert stop.value.code == 1
+
+
+def test_an_exception_while_the_node_shuts_down_is_no_fault():
+    node = agent_node(FailingAgent())
+    node.rospy.down = True
+    node._step_failed(3.0, RuntimeError("topic was closed"))
+    assert node.failure is None and node.rospy.lines("err") == []
+
+
+def rx_message(body_map):
+    from flykites.ros.convert import packet_to_msg
+    body = DataExchange("robot_1", 10.0, map=body_map)
+    return packet_to_msg(Packet("robot_1", "robot_2", body, sent_s=10.0), 0.1, (0.0, 0.0))
+
+
+@pytest.mark.parametrize("cells, why", [
+    (np.zeros((10, 10), np.int8), "10 x 10"),
+    (np.zeros((0, 0), np.int8), "empty"),
+])
+def test_a_data_exchange_with_a_map_of_another_shape_is_dropped_before_the_agent(cells, why):
+    from flykites.agents.robot import FlyKitesRobot
+    robot = FlyKitesRobot("robot_2", SETUP, Config())
+    node = agent_node(robot)
+    node._on_rx(rx_message(cells))
+    assert node.inbox == []
+    (warn,) = node.rospy.lines("warn")
+    assert "robot_2" in warn and "robot_1" in warn and why in warn
+    node._on_rx(rx_message(np.zeros(SETUP.grid_shape, np.int8)))    # the mission's shape passes
+    assert len(node.inbox) == 1 and node.inbox[0].body.map.shape == SETUP.grid_shape
+
+
+def test_packet_problem_names_the_shapes():
+    from flykites.ros.convert import packet_problem
+    ok = Packet("robot_1", None, DataExchange("robot_1", 1.0, map=np.zeros((40, 120), np.int8)))
+    assert packet_problem(ok, (40, 120)) is None
+    assert packet_problem(Packet("robot_1", None, DataExchange("robot_1", 1.0)), (40, 120)) is None
+    assert packet_problem(Packet("robot_1", None, {"x": 1}), (40, 120)) is None
+    bad = Packet("robot_1", None, DataExchange("robot_1", 1.0, map=np.zeros((40, 121), np.int8)))
+    assert packet_problem(bad, (40, 120)) == "its map is 40 x 121 cells, the mission grid 40 x 120"
+
+
+def test_a_robot_map_that_cannot_be_placed_is_dropped_with_a_warning():
+    from flykites.ros.convert_extra import grid_msg_np
+    node = agent_node(None)
+    node._on_map(grid_msg_np(np.zeros((5, 5), np.int8), 0.05, (0.0, 0.0)))
+    assert node.latest_map is None and "cannot be placed" in node.rospy.lines("warn")[0]
+    node._on_map(grid_msg_np(np.zeros((5, 5), np.int8), 0.1, (1.0, 0.5)))    # another extent: placed
+    assert node.latest_map.shape == SETUP.grid_shape and node.latest_map[5:10, 10:15].tolist() == [[0] * 5] * 5
+
+
 # --------------------------------------------------------------------------- 4. parameters
 
 @pytest.mark.parametrize("values, field, expected", [

@@ -425,6 +425,22 @@ def packet_to_msg(packet: Packet, resolution: float = 0.1, origin: Point = (0.0,
     return msg
 
 
+def packet_problem(packet: Packet, grid_shape: Tuple[int, int]) -> Optional[str]:
+    """Why a received packet cannot go to an agent of the mission grid
+    ``grid_shape`` (rows, cols), or None when it can: a DataExchange whose map
+    is empty or of another shape (the agents merge maps cell by cell, and a
+    sender with another grid is not of this mission)."""
+    body = packet.body
+    if isinstance(body, DataExchange) and body.map is not None:
+        shape = tuple(int(n) for n in np.shape(body.map))
+        if len(shape) != 2 or 0 in shape:
+            return "its map is empty (%s cells)" % (" x ".join(str(n) for n in shape) or "no")
+        if shape != (int(grid_shape[0]), int(grid_shape[1])):
+            return "its map is %d x %d cells, the mission grid %d x %d" % (shape[0], shape[1], grid_shape[0],
+                                                                             grid_shape[1])
+    return None
+
+
 def msg_to_packet(msg: fm.RadioPacket) -> Packet:
     """flykites_msgs/RadioPacket -> interface.Packet (inverse of :func:`packet_to_msg`;
     JSON lists come back as lists, not tuples)."""
@@ -456,5 +472,5 @@ __all__ = [
     "relay_assignment_from_msg", "ring_change_to_msg", "ring_change_from_msg", "chain_ping_to_msg",
     "chain_ping_from_msg", "chain_notice_to_msg", "chain_notice_from_msg", "data_exchange_to_msg", "data_exchange_from_msg",
     "meeting_agreement_to_msg", "meeting_agreement_from_msg", "to_msg", "from_msg",
-    "serialize", "deserialize", "packet_to_msg", "msg_to_packet",
+    "serialize", "deserialize", "packet_to_msg", "msg_to_packet", "packet_problem",
 ]

@@ -135,6 +135,26 @@ def to_mission_frame(cells: np.ndarray, resolution: float, origin: Point,
     return out
 
 
+def map_in_mission_frame(msg, setup: Any, offset: Point = (0.0, 0.0)) -> np.ndarray:
+    """The cells of an OccupancyGrid (e.g. ``/<robot>/map``: the stand-in's, in the
+    mission frame, or gmapping's, of another size and origin) in the mission grid
+    of ``setup`` (a MissionSetup: ``grid_shape``, ``resolution``, ``origin``).
+    ``offset`` (m) is the origin of the map's frame in the mission frame (the
+    robot's ``~map_offset``).  A map of the mission's geometry is taken as it is;
+    any other goes through :func:`to_mission_frame`.  Raises ValueError when the
+    map cannot be placed (another resolution, cells that do not fill the grid)."""
+    shape, res, origin = grid_geometry(msg)
+    origin = (origin[0] + float(offset[0]), origin[1] + float(offset[1]))
+    if len(msg.data) != shape[0] * shape[1]:
+        raise ValueError("%d cells for a %d x %d map" % (len(msg.data), shape[1], shape[0]))
+    cells = grid_array_np(msg)
+    mission_shape = (int(setup.grid_shape[0]), int(setup.grid_shape[1]))
+    if shape != mission_shape or abs(res - setup.resolution) > 1e-9 or \
+            max(abs(origin[0] - setup.origin[0]), abs(origin[1] - setup.origin[1])) > 1e-6:
+        cells = to_mission_frame(cells, res, origin, mission_shape, setup.resolution, setup.origin)
+    return cells
+
+
 # --------------------------------------------------------------------------- other radio bodies
 # Tagged JSON for a packets.py body (or field) that has no flykites_msgs message yet.
 # Today no type needs it: every packets.py dataclass, RingChange, ChainPing and
@@ -223,4 +243,4 @@ def dataclass_body_from_blob(blob: bytes) -> Any:
 
 __all__ = ["DATACLASS_KIND", "message_drops_fields", "dataclass_body_to_blob", "dataclass_body_from_blob", "NumpyOccupancyGrid", "event_to_msg", "event_from_msg", "detection_to_msg",
            "detection_from_msg", "path_to_msg", "path_from_msg", "grid_msg_np", "grid_array_np",
-           "grid_geometry", "to_mission_frame"]
+           "grid_geometry", "to_mission_frame", "map_in_mission_frame"]

@@ -134,7 +134,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     import rospy
 
     from .common import build_agents, config_param, robot_names, tasks_param
-    from .robot_node import setup_from_ros
+    from .robot_node import exit_on_failure, setup_from_ros
 
     rospy.init_node("flykites_operator", argv=list(sys.argv if argv is None else argv))
     config = config_param(rospy)
@@ -142,9 +142,10 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     setup = setup_from_ros(rospy, robots)
     agents = build_agents(rospy.get_param("~method", "flykites"), setup, config, int(rospy.get_param("~seed", 0)),
                           tasks_param(rospy))
-    OperatorNode(rospy, agents[OPERATOR], setup, config, float(rospy.get_param("~map_period_s", 1.0)),
-                 input_wait_s=float(rospy.get_param("~input_wait_s", 0.1)))
+    node = OperatorNode(rospy, agents[OPERATOR], setup, config, float(rospy.get_param("~map_period_s", 1.0)),
+                        input_wait_s=float(rospy.get_param("~input_wait_s", 0.1)))
     rospy.spin()
+    exit_on_failure(node)
 
 
 __all__ = ["find_method", "goal_target", "call_operator", "OperatorNode", "main"]

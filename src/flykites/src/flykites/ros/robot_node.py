@@ -106,6 +106,7 @@ class AgentNode:
         self.heard_radio = False
         self.input_wait_s = float(input_wait_s)
         self.late_inputs = 0     # steps run on the previous step's inputs (the wait timed out)
+        self.failure: Optional[str] = None   # why the agent's step failed (the node then shuts down)
 
         ns = "/" + name
         self.plan_pub = rospy.Publisher(ns + "/flykites/plan", Path, queue_size=5)
@@ -163,11 +164,15 @@ class AgentNode:
         return Pose(tr.translation.x, tr.translation.y, quaternion_to_yaw(tr.rotation))
 
     def _on_rx(self, msg) -> None:
-        from .convert import msg_to_packet
+        from .convert import msg_to_packet, packet_problem
         try:
             packet = msg_to_packet(msg)
         except (ValueError, TypeError) as exc:
             self.rospy.logwarn_throttle(5.0, "%s: dropped a packet: %s" % (self.name, exc))
+            return
+        problem = packet_problem(packet, self.setup.grid_shape)
+        if problem is not None:
+            self.rospy.logwarn_throttle(5.0, "%s: dropped a packet from %s: %s" % (self.name, packet.src, problem))
             return
         with self.lock:
             self.inbox.append(packet)
@@ -199,15 +204,12 @@ class AgentNode:
             self.detections.append(detection_from_msg(msg))
 
     def _on_map(self, msg) -> None:
-        from .convert_extra import grid_array_np, grid_geometry, to_mission_frame
-        shape, res, origin = grid_geometry(msg)
-        origin = (origin[0] + self.map_offset[0], origin[1] + self.map_offset[1])
-        cells = grid_array_np(msg)
-        s = self.setup
-        if shape != tuple(s.grid_shape) or abs(res - s.resolution) > 1e-9 or \
-                max(abs(origin[0] - s.origin[0]), abs(origin[1] - s.origin[1])) > 1e-6:
-            cells = to_mission_frame(cells, res, origin, s.grid_shape, s.resolution, s.origin)
-        self.latest_map = cells
+        from .convert_extra import map_in_mission_frame
+        try:
+            self.latest_map = map_in_mission_frame(msg, self.setup, self.map_offset)
+        except ValueError as exc:
+            self.rospy.logwarn_throttle(30.0, "%s: dropped a map that cannot be placed in the mission grid: %s"
+                                        % (self.name, exc))
 
     def nav_status(self) -> NavStatus:
         if self.stopped or not self.goal_sent:
@@ -236,7 +238,7 @@ class AgentNode:
 
     def _on_timer(self, _event) -> None:
         import time as _time
-        if self.rospy.is_shutdown():
+        if self.rospy.is_shutdown() or self.failure is not None:
             return
         now = self.rospy.get_rostime().to_sec()
         wall0 = _time.perf_counter()
@@ -245,17 +247,42 @@ class AgentNode:
             self.rospy.logwarn_throttle(10.0, "%s: t=%.1f s: stepped without this step's pose or neighbours "
                                         "(%d times so far; raise ~input_wait_s on a loaded machine)"
                                         % (self.name, now, self.late_inputs))
-        with self.lock:
-            obs = self.observe(now)
-            if obs is None:
-                return
-            actions = self.agent.step(obs)
-            for action in actions:
-                self.apply(action, now)
-            self.after_step(now)
+        try:
+            with self.lock:
+                obs = self.observe(now)
+                if obs is None:
+                    return
+                actions = self.agent.step(obs)
+                for action in actions:
+                    self.apply(action, now)
+                self.after_step(now)
+        except Exception as exc:    # a bug in the agent (or its transport): see _step_failed
+            self._step_failed(now, exc)
+            return
         self.step_pub.publish(self._Float64(data=now))
         self.steps += 1
         self.step_wall_s.append(_time.perf_counter() - wall0)
+
+    def _step_failed(self, now: float, exc: BaseException) -> None:
+        """An exception in the agent's step ends the node.
+
+        rospy's Timer thread dies of an uncaught exception without a word, and
+        the node would stay registered without ever stepping again.  Stepping
+        on is not safe either: the step may have stopped halfway, with part of
+        its state updated (a merged map, a plan half sent), and an agent that
+        acts on such a state can mislead the whole fleet.  So the error is
+        logged with its traceback, the node shuts down and :func:`main` exits
+        with status 1: roslaunch reports the death, and the others see what
+        the protocol is made for, a robot that is no longer heard (the
+        simulator's clock and the radio stop counting on it)."""
+        import traceback
+        if self.rospy.is_shutdown():
+            return      # the node is going down anyway (a publisher closed under the step): no fault
+        self.failure = "%s: %s" % (type(exc).__name__, exc)
+        self.rospy.logerr("%s: the agent's step failed at t=%.1f s; shutting the node down:\n%s"
+                          % (self.name, now, "".join(traceback.format_exception(type(exc), exc,
+                                                                                 exc.__traceback__))))
+        self.rospy.signal_shutdown("%s: the agent's step failed at t=%.1f s (%s)" % (self.name, now, self.failure))
 
     def apply(self, action: Any, now: float) -> None:
         from geometry_msgs.msg import PoseStamped
@@ -347,12 +374,20 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
         raise SystemExit("flykites_robot: %r is not one of the robots %s" % (name, ", ".join(robots)))
     setup = setup_from_ros(rospy, robots)
     agents = build_agents(rospy.get_param("~method", "flykites"), setup, config, int(rospy.get_param("~seed", 0)))
-    AgentNode(rospy, agents[name], setup, config, name, senses=True,
-              pose_source=rospy.get_param("~pose_source", "odom"),
-              map_period_s=float(rospy.get_param("~map_period_s", 5.0)),
-              map_offset=point_param(rospy, "~map_offset") or (0.0, 0.0),
-              input_wait_s=float(rospy.get_param("~input_wait_s", 0.1)))
+    node = AgentNode(rospy, agents[name], setup, config, name, senses=True,
+                     pose_source=rospy.get_param("~pose_source", "odom"),
+                     map_period_s=float(rospy.get_param("~map_period_s", 5.0)),
+                     map_offset=point_param(rospy, "~map_offset") or (0.0, 0.0),
+                     input_wait_s=float(rospy.get_param("~input_wait_s", 0.1)))
     rospy.spin()
+    exit_on_failure(node)
 
 
-__all__ = ["MapDiff", "AgentNode", "setup_from_ros", "main"]
+def exit_on_failure(node: "AgentNode") -> None:
+    """Exit with status 1 when the node ended because its agent's step failed
+    (roslaunch then reports the process as died, not finished cleanly)."""
+    if node.failure is not None:
+        raise SystemExit(1)
+
+
+__all__ = ["MapDiff", "AgentNode", "setup_from_ros", "exit_on_failure", "main"]
