@@ -263,6 +263,65 @@ def test_a_robot_map_that_cannot_be_placed_is_dropped_with_a_warning():
     assert node.latest_map.shape == SETUP.grid_shape and node.latest_map[5:10, 10:15].tolist() == [[0] * 5] * 5
 
 
+# --------------------------------------------------------------------------- 3. operator requests
+
+def desk_operator(*ids):
+    from flykites.agents.operator import FlyKitesOperator
+    op = FlyKitesOperator(SETUP, Config(), script={4: (1.0, 45.0)})
+    for tid in ids:
+        op.desk.on_news(TaskNews(tid, (3.0, 2.0), "robot_1", 1.0, "discovered", stamp_s=0.0))
+    return op
+
+
+def test_the_operator_refuses_non_finite_and_off_map_targets():
+    from flykites.ros.operator_node import operator_request
+    op = desk_operator()
+    before = op.target
+    ok, msg = operator_request(op, SETUP, "set_target", (math.nan, 0.0))
+    assert not ok and "not a finite point" in msg
+    ok, msg = operator_request(op, SETUP, "set_target", (1e6, 1e6))
+    assert not ok and "off the map" in msg and "[0, 12]" in msg and "[0, 4]" in msg
+    assert op.target == before
+    assert operator_request(op, SETUP, "set_target", (7.5, 2.25)) == (True, "")
+    assert op.target == (7.5, 2.25)
+
+
+def test_confirm_without_a_duration_takes_the_scripted_one_and_bad_durations_are_refused():
+    from flykites.ros.operator_node import operator_request
+    op = desk_operator(4, 5)
+    for bad in (math.nan, math.inf, -1.0):
+        ok, msg = operator_request(op, SETUP, "confirm_task", 4, bad)
+        assert not ok and msg.startswith("bad duration"), msg
+    assert op.desk.tasks[4].status == "received"
+    assert operator_request(op, SETUP, "confirm_task", 4, 0.0) == (True, "")
+    assert op.desk.tasks[4].duration_s == 45.0           # the scripted T_k, not 0 s
+    assert operator_request(op, SETUP, "confirm_task", 5, 0.0) == (True, "")
+    assert op.desk.tasks[5].duration_s == 60.0           # the default T_k
+    ok, msg = operator_request(op, SETUP, "confirm_task", 4, 30.0)
+    assert not ok and msg == "task 4 is confirmed: only a task that is received can be confirmed"
+    ok, msg = operator_request(op, SETUP, "confirm_task", 9, 30.0)
+    assert not ok and msg == "unknown task id 9 (tasks the operator knows: 4, 5)"
+    for bad in (0.0, -5.0, math.nan):
+        ok, msg = operator_request(op, SETUP, "set_task_duration", 4, bad)
+        assert not ok and msg.startswith("bad duration") and "> 0" in msg
+    assert operator_request(op, SETUP, "set_task_duration", 4, 90.0) == (True, "")
+    assert op.desk.tasks[4].duration_s == 90.0
+
+
+def test_refusals_name_the_state_the_task_is_in():
+    from flykites.ros.operator_node import operator_request
+    op = desk_operator(4)
+    ok, msg = operator_request(op, SETUP, "declare_done", 4)
+    assert not ok and msg == "task 4 is received: only a task that is assigned or active can be declared done"
+    assert operator_request(op, SETUP, "reject_task", 4, "no way through") == (True, "")
+    ok, msg = operator_request(op, SETUP, "reject_task", 4, "again")
+    assert not ok and msg == "task 4 is rejected: a closed task cannot be rejected"
+    ok, msg = operator_request(op, SETUP, "set_task_duration", 4, 30.0)
+    assert not ok and msg == "task 4 is rejected: a closed task cannot be given a new duration"
+    ok, msg = operator_request(op, SETUP, "declare_done", 7)
+    assert not ok and msg.startswith("unknown task id 7")
+
+
 # --------------------------------------------------------------------------- 4. parameters
 
 @pytest.mark.parametrize("values, field, expected", [
