@@ -379,3 +379,41 @@ def test_points_that_are_fine():
     assert common.point_param(FakeRospy({}), "~start") is None
 
 
+# --------------------------------------------------------------------------- 5. radio
+
+def test_an_agent_whose_node_left_is_off_the_air():
+    from flykites.ros.radio_node import AirWatch, neighbours_of
+    air = AirWatch(["robot_1", "robot_2", "operator"])
+    pos = {"robot_1": (0.0, 0.0), "robot_2": (1.0, 0.0), "operator": (2.0, 0.0)}
+    near = lambda a, b: True  # noqa: E731
+    assert air.update({"robot_1": 0, "robot_2": 0, "operator": 0}) == ([], [])
+    assert air.on_air(pos) == pos                       # nobody listened yet: as before
+    assert air.update({"robot_1": 1, "robot_2": 1, "operator": 1}) == ([], [])
+    assert air.update({"robot_1": 1, "robot_2": 0, "operator": 1}) == (["robot_2"], [])
+    assert neighbours_of(air.on_air(pos), near) == {"robot_1": ["operator"], "operator": ["robot_1"]}
+    assert air.update({"robot_1": 1, "robot_2": 0, "operator": 1}) == ([], [])      # said once
+    assert air.update({"robot_1": 1, "robot_2": 1, "operator": 1}) == ([], ["robot_2"])
+    assert air.on_air(pos) == pos
+
+
+def test_the_radio_node_drops_an_agent_that_stopped_listening():
+    from flykites.ros.radio_node import AirWatch, RadioNode
+    node = RadioNode.__new__(RadioNode)
+    node._rospy = FakeRospy()
+    node._lock = threading.Lock()
+    node._air = AirWatch(["robot_1", "robot_2"])
+    node._rx = {"robot_1": FakeSub(1), "robot_2": FakeSub(1)}
+    node._positions = {"robot_1": (0.0, 0.0), "robot_2": (1.0, 0.0)}
+    node._model = SimpleNamespace(linked=lambda a, b: True)
+    sent = {n: FakePub() for n in ("robot_1", "robot_2")}
+    node._nbr = sent
+    node._Neighbours = lambda names: SimpleNamespace(names=names, header=SimpleNamespace(stamp=None))
+    node._rospy.Time = SimpleNamespace(now=lambda: 0)
+    node._on_timer(None)
+    assert sent["robot_1"].sent[-1].names == ["robot_2"]
+    node._rx["robot_2"].connections = 0          # its node died; its body is still published
+    node._on_timer(None)
+    assert sent["robot_1"].sent[-1].names == []
+    assert any("robot_2" in m and "off the air" in m for m in node._rospy.lines("warn"))
+
+

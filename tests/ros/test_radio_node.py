@@ -113,7 +113,8 @@ def radio(ros_client, ros_launcher):
     tx = {n: rospy.Publisher(agent_topic(n, "radio/tx"), RadioPacket, queue_size=10) for n in agents}
     rx: Dict[str, Inbox] = {n: Inbox() for n in agents}
     nbrs: Dict[str, Inbox] = {n: Inbox() for n in agents}
-    subs = [rospy.Subscriber(agent_topic(n, "radio/rx"), RadioPacket, rx[n]) for n in agents]
+    rx_subs = {n: rospy.Subscriber(agent_topic(n, "radio/rx"), RadioPacket, rx[n]) for n in agents}
+    subs = list(rx_subs.values())
     subs += [rospy.Subscriber(agent_topic(n, "radio/neighbours"), Neighbours, nbrs[n]) for n in agents]
 
     def place(**where) -> None:
@@ -143,10 +144,18 @@ def radio(ros_client, ros_launcher):
     class Harness:
         pass
 
+    def leave(name: str) -> None:
+        """``name``'s node stops listening on its radio/rx (as when it dies)."""
+        rx_subs.pop(name).unregister()
+
+    def come_back(name: str) -> None:
+        rx_subs[name] = rospy.Subscriber(agent_topic(name, "radio/rx"), RadioPacket, rx[name])
+
     h = Harness()
     h.place, h.settle, h.send, h.rx, h.proc, h.wait_for = place, settle, send, rx, proc, wait_for
+    h.leave, h.come_back = leave, come_back
     yield h
-    for s in subs:
+    for s in subs[len(agents):] + list(rx_subs.values()):
         s.unregister()
     for p in list(truth.values()) + list(tx.values()) + [map_pub]:
         p.unregister()
@@ -189,6 +198,21 @@ def test_radio_node_wall_line_of_sight_and_range(radio):
                                             {"case": "control-2"}]
     assert radio.proc.alive(), radio.proc.log()
     assert all(m.src == "robot_1" for m in radio.rx["operator"].snapshot())
+
+
+def test_an_agent_whose_node_left_is_nobodys_neighbour(radio):
+    """robot_2's body stays where it is (its ground truth is still published),
+    but nothing listens on its radio/rx any more: it is off the air until
+    something listens again."""
+    radio.place(robot_1=(8.0, 5.0), operator=(7.0, 5.0), robot_2=(6.0, 4.0))
+    radio.settle("robot_1", ["operator", "robot_2"])
+    radio.leave("robot_2")
+    radio.settle("robot_1", ["operator"])
+    radio.settle("operator", ["robot_1"])
+    radio.come_back("robot_2")
+    radio.settle("robot_1", ["operator", "robot_2"])
+    assert radio.wait_for(lambda: "robot_2 no longer listens" in radio.proc.log(), timeout_s=5.0), radio.proc.log()
+    assert radio.proc.alive(), radio.proc.log()
 
 
 class _FakeRospy:

@@ -16,6 +16,16 @@ it must offer ``linked(a_xy, b_xy) -> bool``.  Until the map arrives nothing
 is delivered and no neighbours are published.  A packet is routed when it is
 received, with the positions known at that moment; there is no
 acknowledgement and no retransmission (interface contract).
+
+Only agents on the air take part: an agent whose node has left (it listened
+on ``/<n>/radio/rx`` and no longer does: the node was killed, crashed or shut
+down) is nobody's neighbour and gets no packet, although its body, and so its
+ground truth, may still be there (flykites_sim or Stage keep it).  It is on
+the air again as soon as a node listens on its ``radio/rx`` again.  An agent
+that never listened yet keeps its place (nodes start in any order; the clock
+waits for them).  The rule rests on the radio's own connections, so it holds
+on the stand-in and on the Stage stack alike; a ``rostopic echo`` of a
+``radio/rx`` counts as a listener (:class:`AirWatch`).
 """
 
 import importlib
@@ -70,6 +80,36 @@ def neighbours_of(positions: Mapping[str, Point], linked: LinkedFn) -> Dict[str,
     return out
 
 
+class AirWatch:
+    """Which agents are on the air, from whether a node listens on their
+    ``radio/rx`` (see the module docstring).  No ROS here: :meth:`update` takes
+    the listener counts."""
+
+    def __init__(self, agents: Sequence[str]) -> None:
+        self.listened = {n: False for n in agents}   # a node listened at some time
+        self.gone: Dict[str, bool] = {n: False for n in agents}
+
+    def update(self, listeners: Mapping[str, int]) -> Tuple[List[str], List[str]]:
+        """New listener counts; returns (agents that left, agents that came back)."""
+        left, back = [], []
+        for name, count in listeners.items():
+            if name not in self.listened:
+                continue
+            if count > 0:
+                self.listened[name] = True
+                if self.gone[name]:
+                    self.gone[name] = False
+                    back.append(name)
+            elif self.listened[name] and not self.gone[name]:
+                self.gone[name] = True
+                left.append(name)
+        return left, back
+
+    def on_air(self, positions: Mapping[str, Point]) -> Dict[str, Point]:
+        """``positions`` without the agents whose node left."""
+        return {n: xy for n, xy in positions.items() if not self.gone.get(n, False)}
+
+
 def agent_topic(name: str, suffix: str) -> str:
     """``/<name>/<suffix>``, e.g. ``agent_topic("robot_1", "radio/tx")``."""
     return "/%s/%s" % (name, suffix)
@@ -103,6 +143,7 @@ class RadioNode:
         self._lock = threading.Lock()
         self._positions: Dict[str, Point] = {}
         self._model = None  # built when the true map arrives
+        self._air = AirWatch(self._agents)
         self._rx = {n: rospy.Publisher(agent_topic(n, "radio/rx"), RadioPacket, queue_size=50)
                     for n in self._agents}
         self._nbr = {n: rospy.Publisher(agent_topic(n, "radio/neighbours"), Neighbours, queue_size=5)
@@ -130,7 +171,18 @@ class RadioNode:
 
     def _snapshot(self):
         with self._lock:
-            return self._model, dict(self._positions)
+            return self._model, self._air.on_air(self._positions)
+
+    def _check_air(self) -> None:
+        """Who is on the air, from the listeners of every agent's ``radio/rx``."""
+        listeners = {n: pub.get_num_connections() for n, pub in self._rx.items()}
+        with self._lock:
+            left, back = self._air.update(listeners)
+        for n in left:
+            self._rospy.logwarn("radio: %s no longer listens on %s: off the air (nobody's neighbour)",
+                                n, agent_topic(n, "radio/rx"))
+        for n in back:
+            self._rospy.loginfo("radio: %s listens again: back on the air", n)
 
     def _on_tx(self, msg, owner: str) -> None:
         # The sender is the topic's owner: a packet cannot borrow another agent's position.
@@ -147,6 +199,7 @@ class RadioNode:
             self._publish(self._rx[receiver], packet)
 
     def _on_timer(self, _event) -> None:
+        self._check_air()
         model, positions = self._snapshot()
         if model is None:
             return
@@ -191,4 +244,4 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     rospy.spin()
 
 
-__all__ = ["deliver", "neighbours_of", "agent_topic", "load_factory", "RadioNode", "main"]
+__all__ = ["deliver", "neighbours_of", "AirWatch", "agent_topic", "load_factory", "RadioNode", "main"]
