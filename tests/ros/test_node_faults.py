@@ -417,3 +417,47 @@ def test_the_radio_node_drops_an_agent_that_stopped_listening():
     assert any("robot_2" in m and "off the air" in m for m in node._rospy.lines("warn"))
 
 
+# --------------------------------------------------------------------------- 6. monitor
+
+def monitor_node(offsets=None):
+    from flykites.grid import Grid
+    from flykites.ros.monitor_node import MissionMonitor, MonitorNode
+    truth = np.zeros((40, 120), np.int8)
+    truth[[0, -1], :] = 100
+    truth[:, [0, -1]] = 100
+    node = MonitorNode.__new__(MonitorNode)
+    node.rospy = FakeRospy()
+    node.lock = threading.Lock()
+    node.wall0 = None
+    node.core = MissionMonitor(Grid(truth, 0.1, (0.0, 0.0)), (1.0, 1.0), 0.15)
+    node.frame = common.make_setup((40, 120), 0.1, (0.0, 0.0), ["robot_1"], (0.0, 0.0))
+    node.map_offsets = dict(offsets or {})
+    node.map_warned = {}
+    return node
+
+
+def test_the_monitor_places_a_gmapping_map_in_the_mission_frame():
+    from flykites.ros.convert_extra import grid_msg_np
+    node = monitor_node({"robot_1": (2.0, 1.0)})
+    cells = np.full((8, 10), 20, np.int8)        # gmapping: a 10 x 8 map, probabilities below 50 are free
+    cells[0, 0] = 90
+    node._on_robot_map(grid_msg_np(cells, 0.1, (-0.5, -0.5), 4.0), "robot_1")
+    # its frame starts at (2, 1) m in the mission frame: cells from (1.5, 0.5) m
+    assert node.rospy.lines("warn") == []
+    assert node.core.union[5, 15] == 100 and node.core.union[5:13, 16:25].max() == 0
+    assert np.count_nonzero(node.core.union >= 0) == 80 and node.core.fleet_cov > 0
+    assert node.core.last_time_s == 4.0
+
+
+def test_the_monitor_drops_a_map_it_cannot_place_with_one_warning():
+    from flykites.ros.convert_extra import grid_msg_np
+    node = monitor_node()
+    for _ in range(3):
+        node._on_robot_map(grid_msg_np(np.zeros((8, 10), np.int8), 0.05, (0.0, 0.0), 1.0), "robot_1")
+    (warn,) = node.rospy.lines("warn")
+    assert "robot_1" in warn and "resolution" in warn
+    assert np.count_nonzero(node.core.union >= 0) == 0
+    with pytest.raises(ValueError):
+        node.core.robot_map(np.zeros((8, 10), np.int8), 1.0)
+    node._on_operator_map(grid_msg_np(np.zeros((40, 120), np.int8), 0.1, (0.0, 0.0), 2.0))
+    assert node.core.operator_cov > 0.9

@@ -22,6 +22,14 @@ radio's link model ``~link_model`` and ``~range_m``, writes Table I's task
 columns, and the mission is done only when every task is finished).
 Publishes ``/flykites/monitor/status`` (flykites_msgs/MissionStatus) every
 second of mission time.
+
+A robot's map is placed in the mission frame (the truth's grid) as the robot
+node places it (:func:`flykites.ros.convert_extra.map_in_mission_frame`): a
+map of another size or origin (gmapping's) is shifted into the grid, the
+origin of its frame taken from the robot node's ``map_offset`` parameter
+(``/<robot>/flykites_robot/map_offset``, as stage.launch sets it; ``[0, 0]``
+when unset).  A map that cannot be placed (another resolution, cells that do
+not fill it) is dropped, with one warning per robot.
 """
 
 import os
@@ -86,6 +94,9 @@ class MissionMonitor:
 
     def robot_map(self, data: np.ndarray, t: float) -> None:
         """A robot's sensed map at mission time ``t`` (s); int8 (h, w) of the truth's shape."""
+        if np.shape(data) != self.union.shape:
+            raise ValueError("a robot map of %s cells, the mission grid has %s" % (np.shape(data),
+                                                                                 self.union.shape))
         np.maximum(self.union, data, out=self.union)
         self.fleet_cov = coverage(self.union, self.reachable)
         if self.exploration_time_s is None and self.fleet_cov >= self.goal:
@@ -257,7 +268,14 @@ class MonitorNode:
         self.core = MissionMonitor(truth, (float(start[0]), float(start[1])), config.robot_radius_m,
                                    config.coverage_goal, tasks=tasks, link_model=link_model)
         self.positions: Dict[str, Point] = {}
-        self._grid_array = grid_array_np
+        from .common import make_setup, parse_point
+        self.frame = make_setup(truth.shape, truth.resolution, truth.origin, self.robots, (0.0, 0.0))
+        self.map_offsets: Dict[str, Point] = {}
+        for n in self.robots:
+            offset = rospy.get_param("/%s/flykites_robot/map_offset" % n, None)
+            self.map_offsets[n] = (0.0, 0.0) if offset in (None, "") else \
+                parse_point(offset, "/%s/flykites_robot/map_offset" % n)
+        self.map_warned: Dict[str, bool] = {}
         self.wall0: Optional[float] = None
         self.status_pub = rospy.Publisher("/flykites/monitor/status", fm.MissionStatus, queue_size=2, latch=True)
         self.subs = [rospy.Subscriber("/flykites/events", fm.AgentEvent, self._on_event, queue_size=500),
@@ -265,7 +283,7 @@ class MonitorNode:
                                       queue_size=5)]
         for n in self.robots:
             self.subs.append(rospy.Subscriber("/%s/map" % n, NumpyOccupancyGrid, self._on_robot_map,
-                                              queue_size=5))
+                                              callback_args=n, queue_size=5))
             self.subs.append(rospy.Subscriber("/%s/detections" % n, fm.TaskDetection, self._on_detection,
                                               queue_size=20))
             self.subs.append(rospy.Subscriber("/%s/flykites/mode" % n, String, self._on_mode, callback_args=n,
@@ -303,15 +321,34 @@ class MonitorNode:
         with self.lock:
             self.core.event(event_from_msg(msg))
 
-    def _on_robot_map(self, msg) -> None:
+    def _placed(self, msg, name: str) -> Optional[np.ndarray]:
+        """``name``'s map message in the mission grid, or None (one warning) when it cannot be placed."""
+        from .convert_extra import map_in_mission_frame
+        try:
+            return map_in_mission_frame(msg, self.frame, self.map_offsets.get(name, (0.0, 0.0)))
+        except ValueError as exc:
+            if not self.map_warned.get(name):
+                self.map_warned[name] = True
+                self.rospy.logwarn("flykites_monitor: dropped %s's map: it cannot be placed in the mission "
+                                   "grid (%s); later ones that cannot either are dropped without a word",
+                                   name, exc)
+            return None
+
+    def _on_robot_map(self, msg, name: str) -> None:
+        cells = self._placed(msg, name)
+        if cells is None:
+            return
         with self.lock:
             self._started()
-            self.core.robot_map(self._grid_array(msg), self._stamp(msg))
+            self.core.robot_map(cells, self._stamp(msg))
 
     def _on_operator_map(self, msg) -> None:
+        cells = self._placed(msg, OPERATOR)
+        if cells is None:
+            return
         with self.lock:
             self._started()
-            self.core.operator_map_at(self._grid_array(msg), self._stamp(msg))
+            self.core.operator_map_at(cells, self._stamp(msg))
 
     def _on_detection(self, msg) -> None:
         with self.lock:
