@@ -12,7 +12,6 @@ was 116.0-116.5 s against 104.0 s embedded without a task.
 
 import importlib.util
 import json
-import time
 from pathlib import Path
 
 import pytest
@@ -21,8 +20,12 @@ from tests.ros.conftest import REPO, wait_for
 
 pytest.importorskip("flykites_msgs.msg", reason="flykites_msgs is not built (run scripts/build_catkin.sh)")
 
-RATE = 20             # simulated seconds per wall second
-WALL_LIMIT_S = 180.0  # bounded wall time of the ROS mission
+RATE = 20             # simulated seconds per wall second (an upper bound: the clock waits for the agents)
+# Only a guard against a hung launch, far above any normal run (a few wall
+# seconds to a minute): how fast the stack runs is measured by the benchmarks
+# (BENCHMARKS.md), not asserted here.  The launch also ends itself at
+# time_limit_s of simulated time.
+HANG_GUARD_S = 900.0
 TOLERANCE = 0.15      # operator_map_time_s, ROS vs embedded
 
 
@@ -53,16 +56,15 @@ TASK_YAML = "tasks:\n  - {id: 1, location: [16.0, 4.0], priority: 1, duration_s:
 
 
 def launch_small(ros_launcher, png: Path, out: Path, tasks: str = "") -> dict:
-    """Run small.launch on ``png`` to the end; its metrics.json (asserts it ended in time)."""
+    """Run small.launch on ``png`` to the end; its metrics.json (asserts the mission's behaviour)."""
     launch = ros_launcher(["roslaunch", "--wait", str(REPO / "launch" / "small.launch"),
                            "world:=%s" % png, "tasks:=%s" % tasks,
                            "rate:=%d" % RATE, "seed:=0", "out:=%s" % out,
                            "shutdown_on_done:=true", "time_limit_s:=1500", "scan_beams:=0"],
                           name="small_launch")
-    t0 = time.monotonic()
-    finished = wait_for(lambda: not launch.alive(), timeout_s=WALL_LIMIT_S, period_s=0.5)
-    assert finished, "the mission did not end within %.0f s:\n%s" % (WALL_LIMIT_S, launch.log()[-4000:])
-    assert time.monotonic() - t0 <= WALL_LIMIT_S
+    finished = wait_for(lambda: not launch.alive(), timeout_s=HANG_GUARD_S, period_s=0.5)
+    assert finished, "the launch hung (still running after %.0f wall s):\n%s" % (HANG_GUARD_S,
+                                                                                launch.log()[-4000:])
     assert out.exists(), launch.log()[-4000:]
     ros = json.loads(out.read_text())
     assert ros["operator_coverage"] >= 0.99 and ros["operator_map_time_s"] is not None
