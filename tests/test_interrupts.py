@@ -37,10 +37,17 @@ def _env():
     return dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
 
 
+def _sigint_default() -> None:
+    """In the child, before Python starts: a shell that runs the tests in the
+    background (``&``) ignores SIGINT, the children inherit that, and Python
+    then installs no KeyboardInterrupt handler."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("solver", ["mip", "tsptw"])
 def test_a_ctrl_c_after_a_meeting_solve_raises_keyboard_interrupt(solver):
     proc = subprocess.run([sys.executable, "-c", _SOLVE_THEN_SIGINT, solver], capture_output=True, text=True,
-                          timeout=60, env=_env())
+                          timeout=60, env=_env(), preexec_fn=_sigint_default)
     assert proc.returncode == 0, (proc.returncode, proc.stderr[-500:])
     assert proc.stdout.strip() == "KeyboardInterrupt"
 
@@ -48,7 +55,7 @@ def test_a_ctrl_c_after_a_meeting_solve_raises_keyboard_interrupt(solver):
 def _start_run(world, out, *extra):
     return subprocess.Popen([sys.executable, "-m", "flykites.cli", "run", "--world", str(world),
                              "--out", str(out), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env=_env())
+                            env=_env(), preexec_fn=_sigint_default)
 
 
 def _wait_for_progress(proc, past_s=20.0, timeout_s=60.0):
@@ -110,18 +117,23 @@ def test_a_signal_while_the_outputs_are_written_leaves_no_temporary_folder(rooms
     runs = tmp_path / "runs"
     runs.mkdir()
     proc = subprocess.run([sys.executable, "-c", _SIGNAL_WHILE_WRITING, name, str(rooms_png), str(runs / "out")],
-                          capture_output=True, text=True, timeout=120, env=_env())
+                          capture_output=True, text=True, timeout=120, env=_env(), preexec_fn=_sigint_default)
     assert proc.returncode == status, proc.stderr[-500:]
     assert "Traceback" not in proc.stderr
     assert os.listdir(runs) == []
 
 
 def test_signals_held_delivers_a_signal_after_the_block():
-    came = []
-    with pytest.raises(KeyboardInterrupt):
-        with signals_held():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)
-            came.append("inside")         # not stopped by the Ctrl-C ...
-    assert came == ["inside"]             # ... which came as the block ended
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # Python's own Ctrl-C handler, also when the tests run with SIGINT ignored (see _sigint_default)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        came = []
+        with pytest.raises(KeyboardInterrupt):
+            with signals_held():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+                came.append("inside")         # not stopped by the Ctrl-C ...
+        assert came == ["inside"]             # ... which came as the block ended
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, previous)
