@@ -1102,9 +1102,12 @@ def test_a_partner_in_link_that_never_answers_is_given_up():
     assert r.pred == ""                                  # left; it goes home to be put back into the ring
 
 
-def test_a_partner_silent_for_one_handshake_only_is_asked_again():
-    """Just come into link and busy with its other neighbour: no miss yet."""
-    r = _silent_partner_run(first_heard_s=10.0, until_s=40.0)
+@pytest.mark.parametrize("first_heard_s, until_s", [(10.0, 40.0), (0.0, 110.0)])
+def test_a_partner_silent_for_a_while_only_is_asked_again(first_heard_s, until_s):
+    """Just come into link and busy with its other neighbour, or a messenger
+    waiting at the operator for a relay decision (cave seed 13: silent to its
+    ring neighbour for 50 s in link): no miss."""
+    r = _silent_partner_run(first_heard_s=first_heard_s, until_s=until_s)
     kinds = [e.kind for e in r.log.drain()]
     assert "handshake_timeout" in kinds and "meeting_missed" not in kinds
     assert r.pred == "robot_3"

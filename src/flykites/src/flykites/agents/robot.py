@@ -37,11 +37,13 @@ Point = Tuple[float, float]
 
 EARLY_S = 120.0           # a planned meeting may start this early if the partner is already in range
 HANDSHAKE_TIMEOUT_S = 15.0
-# A partner in link without a hole that sent nothing for this long is not busy with its other
-# neighbour (that takes seconds) but gone: its node died while its body, and so
-# its place on the radio, stayed (ROS).  A handshake with it that times out
-# counts as a missed meeting, so it is given up after GIVE_UP_MISSES.
-SILENT_PARTNER_S = 2 * HANDSHAKE_TIMEOUT_S
+# A partner in link without a hole that sent nothing for this long is not busy
+# (with its other neighbour, or as a messenger waiting at the operator for a
+# relay decision: silent to us for 50 s on cave seed 13) but gone: its node died
+# while its body, and so its place on the radio, stayed (ROS).  A handshake
+# with it that times out counts as a missed meeting, so it is given up after
+# GIVE_UP_MISSES.
+SILENT_PARTNER_S = 120.0
 SPARE_VISIT_S = 30.0     # a robot with time to spare before a meeting visits the operator at most this often
 VISIT_GAP_S = 5.0        # contacts with the operator this close together are one visit (one "return" logged)
 SPONTANEOUS_COOLDOWN_S = 30.0
