@@ -9,19 +9,24 @@ def _heard(op, name, stamp_s):
     op.states[name] = RobotState(name, (2.0, 2.0), stamp_s, "spread", (), "", "")
 
 
+def _robot_2_silent():
+    """An operator at 3 x 4 T_h that last heard of robot_2 at 0 s, of the others just now."""
+    op = operator_at(0.0)
+    for name in ROBOTS:
+        _heard(op, name, 0.0)
+    op.now = 3.0 * 4.0 * op.config.return_latency_s
+    for name in ("robot_1", "robot_3", "robot_4"):
+        _heard(op, name, op.now)
+    return op
+
+
 def test_a_reopened_task_keeps_the_operators_postponement():
     """The operator put task 7 off by 1e7 s; its robot fell silent, so the
     task was given up before its confirmation, and reopened when the robot
     was heard of again.  Reopening used to reset the confirmation to now +
     T2, dropping the postponement (the cave, task 5: confirmed 10 s after it
     reopened); the later of the two is kept."""
-    op = operator_at(0.0)
-    for name in ROBOTS:
-        _heard(op, name, 0.0)
-    horizon = 4.0 * op.config.return_latency_s
-    op.now = 3.0 * horizon
-    for name in ("robot_1", "robot_3", "robot_4"):
-        _heard(op, name, op.now)
+    op = _robot_2_silent()
     delay = 1e7
     op.desk.postponed[7] = delay
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=5.0))
@@ -40,13 +45,7 @@ def test_a_reopened_task_keeps_the_operators_postponement():
 
 
 def test_a_reopened_task_without_a_postponement_waits_t2_from_now():
-    op = operator_at(0.0)
-    for name in ROBOTS:
-        _heard(op, name, 0.0)
-    horizon = 4.0 * op.config.return_latency_s
-    op.now = 3.0 * horizon
-    for name in ("robot_1", "robot_3", "robot_4"):
-        _heard(op, name, op.now)
+    op = _robot_2_silent()
     op.desk.on_news(TaskNews(7, (3.0, 3.0), "robot_2", 1.0, "discovered", stamp_s=5.0))
     rec = op.desk.tasks[7]
     op.desk._replan_broken()
