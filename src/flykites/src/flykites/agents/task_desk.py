@@ -557,7 +557,9 @@ class TaskDesk(LostRobotWatch, RingTransitions):
                 self._unservable(rec, f"needs {topo.n_relays} relay robots, only {available} can serve "
                                       f"and the operator stays where it is")
                 return False
-            m = operator_advance(topo, max(1, int(available * op.config.max_relay_fraction)))
+            # With no robot free but the task robot, the operator walks until
+            # it links p_k itself (a fleet whose other robots are lost).
+            m = operator_advance(topo, min(available, max(1, int(available * op.config.max_relay_fraction))))
             op_target = topo.anchor(m)
             topo = topology_with_operator_at(topo, m)
         if op_target is not None and standing:
