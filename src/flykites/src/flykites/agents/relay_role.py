@@ -69,7 +69,8 @@ class RelayRole:
             return
         if self._superseded(ra):
             return
-        direct = from_release or self.role is not None or self.mode in ("relay", "task")
+        leaves_role = self.role is not None or self.mode in ("relay", "task")
+        direct = from_release or leaves_role
         if ra.index == 0 and ra.wait_since_s >= 0.0:
             # The operator's clock: it restarts the wait when it reopens the
             # task or re-plans it for a lost relay, and keeps it through other
@@ -100,7 +101,10 @@ class RelayRole:
             meets = [e for e in self.plan if e.kind == "meet" and e.partner == partner]
             if meets:
                 keep.append(min(meets, key=lambda e: e.time_s))
-        self.plan = [] if direct else keep
+        # A role handed on by the end-of-task notice (direct) comes after
+        # _release has applied the notice's ring change: its handovers with
+        # those new neighbours are kept as stage I keeps them.
+        self.plan = [] if leaves_role else keep
         if self.handshake is not None and self.handshake.partner not in [e.partner for e in self.plan]:
             self.handshake = None
         self.log.add(self.now, "relay_role", task_id=ra.task_id, index=ra.index, direct=direct)

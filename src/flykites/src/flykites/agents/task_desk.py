@@ -318,8 +318,12 @@ class TaskDesk(LostRobotWatch, RingTransitions):
             self.waiting = []
             self.op.log.add(now, "ring_restart", order=list(ring))
             return
-        if waiting == [messenger] and not self.busy and not [n for n in self.ring if n != messenger]:
-            # Not in the paper: every other robot is lost.  The survivor
+        silent_s = 4.0 * self.op.config.return_latency_s     # the lost limit of a robot without a role
+        if waiting == [messenger] and not self.busy and \
+                all(n in self.dropped or now - self._last_heard(n) > silent_s
+                    for n in self.op.setup.robots if n != messenger):
+            # Not in the paper: every other robot is lost (given up, or not
+            # heard of for 4 T_h while none serves a task).  The survivor
             # explores alone and comes home every T_h, as a fleet of one
             # does (a ring of one: it is its own neighbour); it waited here
             # for a partner for good (seven of eight dead: 20 % of the cave).
