@@ -80,15 +80,3 @@ def test_no_walk_when_switched_off_or_while_another_chain_stands():
     assert choice(op, rec, topo, roles, standing=True) is None
     assert choice(op, rec, topo, {}) is None        # no relay needed: nothing to choose
 
-
-def test_with_only_the_task_robot_left_the_operator_walks_to_link_it():
-    """III-B3 (I) with N - 1 = 0: every other robot is lost, so no relay can
-    come; the operator walks until it links p_k (it used to wait for one relay)."""
-    op, rec, topo, _ = desk_with_task(walk_when_sooner=False)
-    op.desk.ring, op.desk.waiting = ["robot_2"], []          # robot_1 and robot_3 presumed lost
-    op.states["robot_2"] = RobotState("robot_2", TASK, op.now, "spread", (), "robot_2", "robot_2")
-    assert op.desk.confirm_task(7)
-    assert topo.n_relays == 1
-    assert op.desk._assign(rec, "robot_2")
-    assert rec.status == "assigned" and rec.op_target is not None
-    assert abs(rec.op_target[0] - TASK[0]) <= op.config.link_range_m

@@ -318,10 +318,7 @@ class TaskDesk(LostRobotWatch, RingTransitions):
             self.waiting = []
             self.op.log.add(now, "ring_restart", order=list(ring))
             return
-        silent_s = 4.0 * self.op.config.return_latency_s     # the lost limit of a robot without a role
-        if waiting == [messenger] and not self.busy and \
-                all(n in self.dropped or now - self._last_heard(n) > silent_s
-                    for n in self.op.setup.robots if n != messenger):
+        if waiting == [messenger] and not self.busy and self._others_lost(messenger):
             # Not in the paper: every other robot is lost (given up, or not
             # heard of for 4 T_h while none serves a task).  The survivor
             # explores alone and comes home every T_h, as a fleet of one
@@ -561,9 +558,7 @@ class TaskDesk(LostRobotWatch, RingTransitions):
                 self._unservable(rec, f"needs {topo.n_relays} relay robots, only {available} can serve "
                                       f"and the operator stays where it is")
                 return False
-            # With no robot free but the task robot, the operator walks until
-            # it links p_k itself (a fleet whose other robots are lost).
-            m = operator_advance(topo, min(available, max(1, int(available * op.config.max_relay_fraction))))
+            m = operator_advance(topo, max(1, int(available * op.config.max_relay_fraction)))
             op_target = topo.anchor(m)
             topo = topology_with_operator_at(topo, m)
         if op_target is not None and standing:
@@ -589,6 +584,14 @@ class TaskDesk(LostRobotWatch, RingTransitions):
             roles = {}
         self._commit(rec, roles, topo, op_target)
         return True
+
+    def _others_lost(self, name: str) -> bool:
+        """Whether every robot but ``name`` is lost to the operator: given up,
+        or holding no role and not heard of for 4 T_h (the lost limit of a
+        robot without a role; a chain's members are often unheard of longer)."""
+        silent_s = 4.0 * self.op.config.return_latency_s
+        return all(n in self.dropped or (n not in self.busy and self.op.now - self._last_heard(n) > silent_s)
+                   for n in self.op.setup.robots if n != name)
 
     def _messenger_tells_ring(self, messenger: Optional[str], unfree: Set[str]) -> bool:
         """Whether ``messenger`` can carry a walk of the operator to the
