@@ -92,6 +92,9 @@ def _raise_terminated(signum, frame) -> None:
     raise Terminated()
 
 
+INTERRUPT_WORDS = {130: "interrupted", 143: "terminated"}   # exit status -> what stopped the run
+
+
 def interrupt_status(exc: BaseException) -> int:
     """The exit status for an interrupt: 143 for SIGTERM, 130 for Ctrl-C."""
     cause = getattr(exc, "cause", None)
@@ -159,8 +162,7 @@ def _interrupted_run(args, stop) -> int:
     """The mission stopped early (:class:`~flykites.sim.mission.MissionInterrupted`):
     its trace so far goes to ``--out`` (no plots: the user wants out), in one line."""
     status = interrupt_status(stop)
-    what = "terminated" if status == 143 else "interrupted"
-    line = f"flykites: {what} at {stop.result.metrics['interrupted_at_s']:.1f} s of simulated time"
+    line = f"flykites: {INTERRUPT_WORDS[status]} at {stop.result.metrics['interrupted_at_s']:.1f} s of simulated time"
     if args.out:
         write_run_outputs(args.out, stop.result, partial=True)
         line += f"; the mission so far is in {args.out} (metrics.json, events.jsonl, trajectories.npz)"
@@ -271,7 +273,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     except KeyboardInterrupt as exc:
         status = interrupt_status(exc)
-        sys.stderr.write(f"flykites: {'terminated' if status == 143 else 'interrupted'}\n")
+        sys.stderr.write(f"flykites: {INTERRUPT_WORDS[status]}\n")
         return status
     except BrokenPipeError:
         # The reader of our output went away (``| head``): stop quietly, as other tools do.

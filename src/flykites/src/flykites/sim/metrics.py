@@ -11,7 +11,6 @@ import numpy as np
 from ..agents.interface import OPERATOR
 from ..mapping import known_free_area_m2
 from .recorder import tail_digest
-from .task_monitor import DEAD_TASK_ROBOT
 
 NOT_SERVED = "not served before the mission ended"   # the reason when nobody gave one
 
@@ -41,7 +40,7 @@ def compute_metrics(world, method: str, robots: int, seed: int, config, engine, 
                                     and ev.get("solve_ms") is not None]
     operator = engine.agents.get(OPERATOR)
     op_map = operator.known_map() if operator is not None else None
-    tasks = task_entries(monitor, events, unserved_reasons(monitor, engine))
+    tasks = task_entries(monitor, events, monitor.unserved_reasons(engine))
     update_gap = _max_update_gap(events, engine.time_s)
     sim_s = engine.time_s
     return {
@@ -112,29 +111,6 @@ def _max_update_gap(events, end_s: float) -> Optional[float]:
         return None
     gaps = np.diff([0.0] + times)
     return round(float(gaps.max()), 2)
-
-
-def unserved_reasons(monitor, engine) -> Dict[int, str]:
-    """Why each task not accomplished by the end of the mission was not, with
-    the precedence of :meth:`TaskMonitor.all_finished`: its robot died, else
-    the operator's reason (rejected, unservable, its robot presumed lost).
-    The monitor records these only while it checks whether the mission is
-    over, which it does once the operator holds the map and only up to the
-    first open task; a mission that ran to its time limit would otherwise
-    report a task whose robot died as merely "not served".  A task without
-    either reason is left out (:data:`NOT_SERVED`)."""
-    operator = engine.agents.get(OPERATOR)
-    ask = getattr(operator, "unservable_reason", None)
-    bodies = getattr(engine, "bodies", {})
-    out: Dict[int, str] = {}
-    for tid, truth in monitor.tasks.items():
-        if truth.completed_s is not None:
-            continue
-        body = bodies.get(truth.robot) if truth.robot is not None else None
-        reason = DEAD_TASK_ROBOT if body is not None and not body.alive else (ask(tid) if ask else None)
-        if reason:
-            out[tid] = reason
-    return out
 
 
 def task_entries(monitor, events, reasons: Optional[Dict[int, str]] = None) -> List[Dict[str, Any]]:

@@ -99,27 +99,45 @@ class TaskMonitor:
         mission ended while it was on its way home)."""
         if not getattr(engine.agents.get(OPERATOR), "serves_tasks", False):
             return True
-        operator = engine.agents[OPERATOR]
-        bodies = getattr(engine, "bodies", {})
         finished = True
         for tid, truth in self.tasks.items():
             if truth.completed_s is not None:
                 continue
-            body = bodies.get(truth.robot) if truth.robot is not None else None
-            if body is not None and not body.alive:
-                # The robot that needed help died: nobody needs it any more
-                # (and the operator may never hear of the task).
-                self.unservable[tid] = DEAD_TASK_ROBOT
-                continue
-            reason = operator.unservable_reason(tid) if hasattr(operator, "unservable_reason") else None
+            reason = self.reason_not_served(tid, engine)
             if reason:
                 self.unservable[tid] = reason
-                if is_provisional(reason) and body is not None:
+                if reason != DEAD_TASK_ROBOT and is_provisional(reason) and self._body(tid, engine) is not None:
                     finished = False   # its robot lives: the task may reopen (the reason stays on record)
                 continue
             self.unservable.pop(tid, None)     # the operator opened it again
             return False
         return finished
+
+    def _body(self, task_id: int, engine):
+        robot = self.tasks[task_id].robot
+        return getattr(engine, "bodies", {}).get(robot) if robot is not None else None
+
+    def reason_not_served(self, task_id: int, engine) -> Optional[str]:
+        """Why open task ``task_id`` is not being served: its robot died
+        (:data:`DEAD_TASK_ROBOT`: nobody needs it any more, and the operator
+        may never hear of it), else the operator's reason (rejected,
+        unservable, its robot presumed lost), else None."""
+        body = self._body(task_id, engine)
+        if body is not None and not body.alive:
+            return DEAD_TASK_ROBOT
+        ask = getattr(engine.agents.get(OPERATOR), "unservable_reason", None)
+        return ask(task_id) if ask is not None else None
+
+    def unserved_reasons(self, engine) -> Dict[int, str]:
+        """:meth:`reason_not_served` of every task not accomplished, for the
+        end of a mission.  :meth:`all_finished` records reasons only while it
+        checks whether the mission is over (once the operator holds the map,
+        and only up to the first open task), so a mission that ran to its
+        time limit would report a task whose robot died as merely "not served".
+        Tasks without a reason are left out."""
+        reasons = {tid: self.reason_not_served(tid, engine) for tid, truth in self.tasks.items()
+                   if truth.completed_s is None}
+        return {tid: r for tid, r in reasons.items() if r}
 
 
 def _adjacency(links) -> Dict[str, Set[str]]:
