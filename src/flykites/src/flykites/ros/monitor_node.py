@@ -268,13 +268,10 @@ class MonitorNode:
         self.core = MissionMonitor(truth, (float(start[0]), float(start[1])), config.robot_radius_m,
                                    config.coverage_goal, tasks=tasks, link_model=link_model)
         self.positions: Dict[str, Point] = {}
-        from .common import make_setup, parse_point
+        from .common import make_setup, point_param
         self.frame = make_setup(truth.shape, truth.resolution, truth.origin, self.robots, (0.0, 0.0))
-        self.map_offsets: Dict[str, Point] = {}
-        for n in self.robots:
-            offset = rospy.get_param("/%s/flykites_robot/map_offset" % n, None)
-            self.map_offsets[n] = (0.0, 0.0) if offset in (None, "") else \
-                parse_point(offset, "/%s/flykites_robot/map_offset" % n)
+        self.map_offsets: Dict[str, Point] = {
+            n: point_param(rospy, "/%s/flykites_robot/map_offset" % n) or (0.0, 0.0) for n in self.robots}
         self.map_warned: Dict[str, bool] = {}
         self.wall0: Optional[float] = None
         self.status_pub = rospy.Publisher("/flykites/monitor/status", fm.MissionStatus, queue_size=2, latch=True)
